@@ -1,0 +1,60 @@
+cmake_minimum_required(VERSION 3.22)
+project(servoloop VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Deterministic control of CAN-driven robot joints")
+
+option(SERVOLOOP_BUILD_TESTS "Build the C++ unit tests (GoogleTest, ctest)" ON)
+option(SERVOLOOP_BUILD_PYTHON "Build the Python extension servoloop._core" OFF)
+option(SERVOLOOP_BUILD_APPS "Build servoloopd and servoloop-sim" ON)
+option(SERVOLOOP_WERROR "Treat compiler warnings as errors (CI)" OFF)
+set(SERVOLOOP_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "" FORCE)
+endif()
+
+include(GNUInstallDirs)
+include(cmake/Dependencies.cmake)
+include(cmake/Warnings.cmake)
+
+# --- the library: one static library per area (cpp/src/<area>/*.cpp), so that an area builds
+# and tests on its own; servoloop::servoloop is all of them except the daemon assembly.
+include(cmake/Areas.cmake)
+servoloop_area(core)
+servoloop_area(can DEPS core)
+servoloop_area(control DEPS core)
+servoloop_area(lti DEPS core)
+servoloop_area(dynamics DEPS core)
+servoloop_area(drivers DEPS can core)
+servoloop_area(sim DEPS drivers can core)
+servoloop_area(rt DEPS drivers control can core)
+add_library(servoloop INTERFACE)
+add_library(servoloop::servoloop ALIAS servoloop)
+target_link_libraries(servoloop INTERFACE ${SERVOLOOP_AREAS})
+
+# --- daemon assembly (config, control socket, telemetry): apps and bindings ---------------
+servoloop_area(daemon DEPS rt sim drivers control lti dynamics can core)
+target_link_libraries(servoloop_daemon PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
+
+if(SERVOLOOP_BUILD_APPS)
+  add_executable(servoloopd cpp/apps/servoloopd/main.cpp)
+  target_link_libraries(servoloopd PRIVATE servoloop_daemon)
+  add_executable(servoloop-sim cpp/apps/servoloop-sim/main.cpp)
+  target_link_libraries(servoloop-sim PRIVATE servoloop_daemon)
+  servoloop_warnings(servoloopd)
+  servoloop_warnings(servoloop-sim)
+endif()
+
+if(SERVOLOOP_BUILD_PYTHON)
+  add_subdirectory(bindings)
+endif()
+
+if(SERVOLOOP_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests/cpp)
+endif()
+
+include(cmake/Install.cmake)

@@ -1,0 +1,123 @@
+#pragma once
+// The control loop of DESIGN.md: time-triggered cycles on an absolute timeline. cycle() runs
+// steps 2-7 (read, supervise, control, write, publish) and is noexcept and allocation-free;
+// run() adds step 1 (clock_nanosleep TIMER_ABSTIME) on the real clock. Lockstep simulation
+// calls cycle() directly with simulated time.
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <vector>
+
+#include "servoloop/can/bus.hpp"
+#include "servoloop/control/controller.hpp"
+#include "servoloop/core/seqlock.hpp"
+#include "servoloop/core/spsc_ring.hpp"
+#include "servoloop/drivers/drive.hpp"
+#include "servoloop/rt/stats.hpp"
+#include "servoloop/rt/supervisor.hpp"
+#include "servoloop/rt/telemetry.hpp"
+
+namespace servoloop::rt {
+
+inline constexpr std::size_t kMaxLoopJoints = kMaxTelemetryJoints;
+
+/// A joint as the loop sees it: its drive, the bus it is on, its torque limit.
+struct LoopJoint {
+  drivers::Drive* drive = nullptr;
+  std::size_t bus = 0;              ///< index into the loop's buses
+  double torque_limit_nm = 0.0;     ///< |command| is clamped to this [N m]
+  JointLimits limits;
+};
+
+/// A controller and the joints (indices into the loop's joints) it drives, in its order.
+struct ControllerGroup {
+  control::Controller* controller = nullptr;
+  std::vector<std::size_t> joints;
+};
+
+struct LoopParams {
+  double rate_hz = 1000.0;           ///< cycle rate [Hz]
+  std::size_t telemetry_decimation = 1;  ///< publish every Nth cycle
+  SupervisorParams supervisor;
+};
+
+/// Setpoints for every joint, written by clients through a Seqlock.
+struct SetpointTable {
+  std::array<control::Setpoint, kMaxLoopJoints> joints{};
+};
+
+/// Everything a client may ask about the running loop (published every cycle).
+struct LoopStatus {
+  TelemetryRecord last;               ///< the latest cycle's record
+  Fault fault;
+  std::uint64_t overruns = 0;         ///< cycles that started after their deadline + period
+  std::uint64_t missed_replies = 0;   ///< joint-cycles without new feedback
+  std::uint64_t rx_frames = 0, rx_unrouted = 0, rx_malformed = 0, tx_frames = 0, tx_failed = 0;
+  std::uint64_t telemetry_dropped = 0;
+  DurationSummary wake_latency;       ///< wake-up minus deadline
+  DurationSummary compute;            ///< read..publish
+};
+
+class ControlLoop {
+ public:
+  ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::vector<LoopJoint> joints,
+              std::vector<ControllerGroup> groups, std::size_t telemetry_capacity);
+
+  /// One cycle (steps 2-7) for the deadline deadline_ns, woken at wake_ns. noexcept, no allocation.
+  void cycle(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
+
+  /// Run cycles on CLOCK_MONOTONIC from the next period boundary until stop is set.
+  void run(const std::atomic<bool>& stop) noexcept;
+
+  /// Start supervising: current feedback counts become the baseline; state -> running.
+  void arm() noexcept;
+
+  /// Ask the loop to clear a latched fault at its next cycle (any thread).
+  void request_reset() noexcept { reset_requested_.store(true, std::memory_order_release); }
+
+  Seqlock<SetpointTable>& setpoints() noexcept { return setpoints_; }
+  const Seqlock<LoopStatus>& status() const noexcept { return status_; }
+  SpscRing<TelemetryRecord>& telemetry() noexcept { return telemetry_; }
+  std::int64_t period_ns() const noexcept { return period_ns_; }
+  std::size_t joint_count() const noexcept { return joints_.size(); }
+
+ private:
+  void read_feedback() noexcept;
+  void supervise(bool overran) noexcept;
+  void compute_commands() noexcept;
+  void write_commands() noexcept;
+  void publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::int64_t compute_ns) noexcept;
+
+  LoopParams params_;
+  std::int64_t period_ns_;
+  std::vector<can::Bus*> buses_;
+  std::vector<LoopJoint> joints_;
+  std::vector<ControllerGroup> groups_;
+  Supervisor supervisor_;
+  SpscRing<TelemetryRecord> telemetry_;
+  Seqlock<SetpointTable> setpoints_;
+  Seqlock<LoopStatus> status_;
+  std::atomic<bool> reset_requested_{false};
+
+  // Preallocated workspace (sized at construction).
+  std::vector<can::Frame> rx_;
+  std::vector<std::vector<can::Frame>> tx_;  // per bus
+  std::vector<std::size_t> tx_count_;
+  std::vector<JointObservation> observations_;
+  std::vector<drivers::JointState> group_states_;
+  std::vector<control::Setpoint> group_setpoints_;
+  std::vector<drivers::JointCommand> group_commands_;
+  std::vector<drivers::JointCommand> commands_;
+  SetpointTable current_setpoints_;
+
+  LoopState state_ = LoopState::kStarting;
+  std::uint64_t cycle_ = 0;
+  std::uint64_t overruns_ = 0;
+  std::uint64_t rx_frames_ = 0, rx_unrouted_ = 0, rx_malformed_ = 0, tx_frames_ = 0, tx_failed_ = 0;
+  DurationStats wake_stats_;
+  DurationStats compute_stats_;
+  LoopStatus status_scratch_;
+};
+
+}  // namespace servoloop::rt

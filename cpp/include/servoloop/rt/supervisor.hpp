@@ -1,0 +1,85 @@
+#pragma once
+// Safety supervisor: watches every joint's feedback, limits and the loop's own timing, and
+// latches the first fault. While a fault is latched the loop commands zero torque. Clearing
+// requires an explicit reset() and fresh feedback from every joint.
+#include <cstdint>
+#include <span>
+#include <string_view>
+
+namespace servoloop::rt {
+
+enum class FaultReason : std::uint8_t {
+  kNone = 0,
+  kFeedbackTimeout,  ///< a joint's replies stopped for watchdog_cycles
+  kPositionLimit,    ///< measured position outside the joint's limits
+  kVelocityLimit,    ///< measured speed above the joint's limit
+  kDriveError,       ///< the drive reported an error code
+  kOverruns,         ///< too many consecutive missed deadlines
+  kBadFeedback,      ///< non-finite feedback values
+};
+
+std::string_view to_string(FaultReason r) noexcept;
+
+/// Per-joint limits the supervisor enforces.
+struct JointLimits {
+  double position_min_rad = -1e300;
+  double position_max_rad = 1e300;
+  double velocity_limit_rad_s = 1e300;
+};
+
+struct SupervisorParams {
+  std::uint32_t watchdog_cycles = 50;  ///< consecutive cycles without feedback -> fault
+  std::uint32_t overrun_limit = 0;     ///< consecutive overruns -> fault; 0 = never
+};
+
+/// What the supervisor saw in one cycle, for one joint.
+struct JointObservation {
+  std::uint64_t feedback_count = 0;  ///< the drive's running count of decoded replies
+  double position_rad = 0.0;
+  double velocity_rad_s = 0.0;
+  std::uint8_t drive_error = 0;
+};
+
+struct Fault {
+  FaultReason reason = FaultReason::kNone;
+  std::int32_t joint = -1;     ///< joint index, -1 when not joint-specific
+  std::uint64_t cycle = 0;     ///< cycle at which it latched
+  double value = 0.0;          ///< offending value (position, velocity, error code, cycles)
+};
+
+class Supervisor {
+ public:
+  static constexpr std::size_t kMaxJoints = 64;
+
+  Supervisor(SupervisorParams params, std::span<const JointLimits> limits);
+
+  /// Start watching: the feedback counts seen now are the baseline (call after enabling).
+  void arm(std::span<const JointObservation> joints) noexcept;
+
+  /// One supervision step; returns true while no fault is latched.
+  bool check(std::uint64_t cycle, std::span<const JointObservation> joints, bool overran) noexcept;
+
+  /// Clear a latched fault if every joint has reported within the watchdog window.
+  bool reset() noexcept;
+
+  bool faulted() const noexcept { return fault_.reason != FaultReason::kNone; }
+  const Fault& fault() const noexcept { return fault_; }
+  /// Cycles since joint i last delivered new feedback.
+  std::uint32_t feedback_age(std::size_t i) const noexcept { return age_[i]; }
+  /// Total cycles in which a joint's feedback was missing (all joints summed).
+  std::uint64_t missed_replies() const noexcept { return missed_replies_; }
+
+ private:
+  void latch(FaultReason r, std::int32_t joint, std::uint64_t cycle, double value) noexcept;
+
+  SupervisorParams params_;
+  std::size_t n_;
+  JointLimits limits_[kMaxJoints];
+  std::uint64_t last_count_[kMaxJoints] = {};
+  std::uint32_t age_[kMaxJoints] = {};
+  std::uint32_t consecutive_overruns_ = 0;
+  std::uint64_t missed_replies_ = 0;
+  Fault fault_;
+};
+
+}  // namespace servoloop::rt

@@ -1,0 +1,212 @@
+#include "servoloop/rt/control_loop.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "servoloop/core/error.hpp"
+#include "servoloop/core/time.hpp"
+
+namespace servoloop::rt {
+namespace {
+
+constexpr std::size_t kRxBatch = 64;         // frames drained per receive call
+constexpr std::size_t kMaxRxCallsPerBus = 8;  // bounds the read phase under a frame flood
+constexpr std::size_t kStatusEvery = 64;      // cycles between timing-summary refreshes
+
+std::vector<JointLimits> limits_of(const std::vector<LoopJoint>& joints) {
+  std::vector<JointLimits> out;
+  out.reserve(joints.size());
+  for (const auto& j : joints) out.push_back(j.limits);
+  return out;
+}
+
+double clamp_torque(double tau, double limit) noexcept {
+  if (!std::isfinite(tau)) return 0.0;  // a broken controller output never reaches a motor
+  return std::clamp(tau, -limit, limit);
+}
+
+}  // namespace
+
+ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::vector<LoopJoint> joints,
+                         std::vector<ControllerGroup> groups, std::size_t telemetry_capacity)
+    : params_(params),
+      period_ns_(static_cast<std::int64_t>(std::llround(1e9 / params.rate_hz))),
+      buses_(std::move(buses)),
+      joints_(std::move(joints)),
+      groups_(std::move(groups)),
+      supervisor_(params.supervisor, limits_of(joints_)),
+      telemetry_(telemetry_capacity) {
+  if (!(params.rate_hz > 0.0)) throw Error("ControlLoop: rate_hz must be > 0");
+  if (joints_.size() > kMaxLoopJoints) throw Error("ControlLoop: at most 16 joints");
+  if (params_.telemetry_decimation == 0) params_.telemetry_decimation = 1;
+  std::vector<bool> owned(joints_.size(), false);
+  std::size_t largest_group = 0;
+  for (const auto& g : groups_) {
+    if (g.controller == nullptr || g.controller->size() != g.joints.size()) {
+      throw Error("ControlLoop: controller size does not match its joint list");
+    }
+    for (std::size_t j : g.joints) {
+      if (j >= joints_.size() || owned[j]) throw Error("ControlLoop: joint index invalid or in two groups");
+      owned[j] = true;
+    }
+    largest_group = std::max(largest_group, g.joints.size());
+  }
+  std::size_t frames_per_bus = 0;
+  for (const auto& j : joints_) {
+    if (j.drive == nullptr || j.bus >= buses_.size()) throw Error("ControlLoop: joint without drive or bus");
+    frames_per_bus += j.drive->max_frames_per_call();
+  }
+  rx_.resize(kRxBatch);
+  tx_.assign(buses_.size(), std::vector<can::Frame>(std::max<std::size_t>(frames_per_bus, 1)));
+  tx_count_.assign(buses_.size(), 0);
+  observations_.resize(joints_.size());
+  group_states_.resize(largest_group);
+  group_setpoints_.resize(largest_group);
+  group_commands_.resize(largest_group);
+  commands_.resize(joints_.size());
+}
+
+void ControlLoop::arm() noexcept {
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    observations_[i].feedback_count = joints_[i].drive->feedback_count();
+  }
+  supervisor_.arm(observations_);
+  for (auto& g : groups_) g.controller->reset();
+  state_ = LoopState::kRunning;
+}
+
+void ControlLoop::read_feedback() noexcept {
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    for (std::size_t call = 0; call < kMaxRxCallsPerBus; ++call) {
+      const std::size_t n = buses_[b]->receive(rx_);
+      for (std::size_t k = 0; k < n; ++k) {
+        bool routed = false;
+        for (auto& j : joints_) {
+          if (j.bus != b) continue;
+          const drivers::FrameResult r = j.drive->handle(rx_[k]);
+          if (r == drivers::FrameResult::kNotMine) continue;
+          routed = true;
+          if (r == drivers::FrameResult::kMalformed) ++rx_malformed_;
+          break;
+        }
+        if (!routed) ++rx_unrouted_;
+      }
+      rx_frames_ += n;
+      if (n < rx_.size()) break;
+    }
+  }
+}
+
+void ControlLoop::supervise(bool overran) noexcept {
+  if (reset_requested_.exchange(false, std::memory_order_acq_rel) && supervisor_.faulted()) {
+    if (supervisor_.reset()) {
+      for (auto& g : groups_) g.controller->reset();
+      state_ = LoopState::kRunning;
+    }
+  }
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    const drivers::Drive& d = *joints_[i].drive;
+    observations_[i] = {d.feedback_count(), d.state().position_rad, d.state().velocity_rad_s,
+                        d.state().error_code};
+  }
+  if (state_ == LoopState::kRunning || state_ == LoopState::kFault) {
+    if (!supervisor_.check(cycle_, observations_, overran)) state_ = LoopState::kFault;
+  }
+}
+
+void ControlLoop::compute_commands() noexcept {
+  current_setpoints_ = setpoints_.load();
+  for (auto& c : commands_) c = drivers::JointCommand{};  // zero torque unless running
+  if (state_ != LoopState::kRunning) return;
+  for (auto& g : groups_) {
+    const std::size_t n = g.joints.size();
+    for (std::size_t k = 0; k < n; ++k) {
+      group_states_[k] = joints_[g.joints[k]].drive->state();
+      group_setpoints_[k] = current_setpoints_.joints[g.joints[k]];
+    }
+    g.controller->update({group_states_.data(), n}, {group_setpoints_.data(), n},
+                         {group_commands_.data(), n});
+    for (std::size_t k = 0; k < n; ++k) commands_[g.joints[k]] = group_commands_[k];
+  }
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    commands_[i].torque_nm = clamp_torque(commands_[i].torque_nm, joints_[i].torque_limit_nm);
+  }
+}
+
+void ControlLoop::write_commands() noexcept {
+  std::fill(tx_count_.begin(), tx_count_.end(), 0);
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    const std::size_t b = joints_[i].bus;
+    auto& frames = tx_[b];
+    tx_count_[b] += joints_[i].drive->encode_command(
+        commands_[i], std::span<can::Frame>(frames).subspan(tx_count_[b]));
+  }
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    const std::size_t sent = buses_[b]->send_batch({tx_[b].data(), tx_count_[b]});
+    tx_frames_ += sent;
+    tx_failed_ += tx_count_[b] - sent;
+  }
+}
+
+void ControlLoop::publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::int64_t compute_ns) noexcept {
+  TelemetryRecord& rec = status_scratch_.last;
+  rec.cycle = cycle_;
+  rec.t_ns = deadline_ns;
+  rec.wake_latency_ns = static_cast<std::int32_t>(std::clamp<std::int64_t>(wake_ns - deadline_ns, INT32_MIN, INT32_MAX));
+  rec.compute_ns = static_cast<std::int32_t>(std::min<std::int64_t>(compute_ns, INT32_MAX));
+  rec.state = state_;
+  rec.fault = static_cast<std::uint8_t>(supervisor_.fault().reason);
+  rec.joint_count = static_cast<std::uint16_t>(joints_.size());
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    const drivers::JointState& s = joints_[i].drive->state();
+    rec.joints[i] = {current_setpoints_.joints[i].position_rad, s.position_rad, s.velocity_rad_s,
+                     s.torque_nm, commands_[i].torque_nm, supervisor_.feedback_age(i)};
+  }
+  if (cycle_ % params_.telemetry_decimation == 0) telemetry_.push(rec);
+
+  status_scratch_.fault = supervisor_.fault();
+  status_scratch_.overruns = overruns_;
+  status_scratch_.missed_replies = supervisor_.missed_replies();
+  status_scratch_.rx_frames = rx_frames_;
+  status_scratch_.rx_unrouted = rx_unrouted_;
+  status_scratch_.rx_malformed = rx_malformed_;
+  status_scratch_.tx_frames = tx_frames_;
+  status_scratch_.tx_failed = tx_failed_;
+  status_scratch_.telemetry_dropped = telemetry_.dropped();
+  if (cycle_ % kStatusEvery == 0) {
+    status_scratch_.wake_latency = DurationSummary::of(wake_stats_);
+    status_scratch_.compute = DurationSummary::of(compute_stats_);
+  }
+  status_.store(status_scratch_);
+}
+
+void ControlLoop::cycle(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept {
+  const bool overran = wake_ns - deadline_ns > period_ns_;
+  if (overran) ++overruns_;
+  read_feedback();
+  supervise(overran);
+  compute_commands();
+  write_commands();
+  const std::int64_t compute_ns = monotonic_ns() - wake_ns;
+  wake_stats_.add(wake_ns - deadline_ns);
+  compute_stats_.add(compute_ns);
+  publish(deadline_ns, wake_ns, compute_ns);
+  ++cycle_;
+}
+
+void ControlLoop::run(const std::atomic<bool>& stop) noexcept {
+  // Deadlines are t0 + k T on an absolute timeline: lateness never accumulates into drift.
+  std::int64_t deadline = (monotonic_ns() / period_ns_ + 1) * period_ns_;
+  while (!stop.load(std::memory_order_acquire)) {
+    sleep_until_ns(deadline);
+    cycle(deadline, monotonic_ns());
+    deadline += period_ns_;
+    // After a stall longer than a period, skip the deadlines already missed instead of
+    // running a burst of back-to-back cycles (counted as overruns in cycle()).
+    const std::int64_t now = monotonic_ns();
+    if (now > deadline + period_ns_) deadline += ((now - deadline) / period_ns_) * period_ns_;
+  }
+  state_ = LoopState::kStopping;
+}
+
+}  // namespace servoloop::rt

@@ -1,0 +1,81 @@
+#include "servoloop/rt/supervisor.hpp"
+
+#include <cmath>
+
+#include "servoloop/core/error.hpp"
+
+namespace servoloop::rt {
+
+std::string_view to_string(FaultReason r) noexcept {
+  switch (r) {
+    case FaultReason::kNone: return "none";
+    case FaultReason::kFeedbackTimeout: return "feedback_timeout";
+    case FaultReason::kPositionLimit: return "position_limit";
+    case FaultReason::kVelocityLimit: return "velocity_limit";
+    case FaultReason::kDriveError: return "drive_error";
+    case FaultReason::kOverruns: return "overruns";
+    case FaultReason::kBadFeedback: return "bad_feedback";
+  }
+  return "unknown";
+}
+
+Supervisor::Supervisor(SupervisorParams params, std::span<const JointLimits> limits)
+    : params_(params), n_(limits.size()) {
+  if (n_ > kMaxJoints) throw Error("Supervisor: at most 64 joints");
+  if (params_.watchdog_cycles == 0) throw Error("Supervisor: watchdog_cycles must be >= 1");
+  for (std::size_t i = 0; i < n_; ++i) limits_[i] = limits[i];
+}
+
+void Supervisor::arm(std::span<const JointObservation> joints) noexcept {
+  for (std::size_t i = 0; i < n_ && i < joints.size(); ++i) {
+    last_count_[i] = joints[i].feedback_count;
+    age_[i] = 0;
+  }
+}
+
+void Supervisor::latch(FaultReason r, std::int32_t joint, std::uint64_t cycle, double value) noexcept {
+  if (faulted()) return;  // the first fault is the one that explains the stop
+  fault_ = Fault{r, joint, cycle, value};
+}
+
+bool Supervisor::check(std::uint64_t cycle, std::span<const JointObservation> joints,
+                       bool overran) noexcept {
+  consecutive_overruns_ = overran ? consecutive_overruns_ + 1 : 0;
+  if (params_.overrun_limit > 0 && consecutive_overruns_ >= params_.overrun_limit) {
+    latch(FaultReason::kOverruns, -1, cycle, consecutive_overruns_);
+  }
+  for (std::size_t i = 0; i < n_ && i < joints.size(); ++i) {
+    const JointObservation& j = joints[i];
+    const auto idx = static_cast<std::int32_t>(i);
+    if (j.feedback_count != last_count_[i]) {
+      last_count_[i] = j.feedback_count;
+      age_[i] = 0;
+    } else {
+      ++age_[i];
+      ++missed_replies_;
+      if (age_[i] >= params_.watchdog_cycles) latch(FaultReason::kFeedbackTimeout, idx, cycle, age_[i]);
+      continue;  // stale values say nothing new about limits
+    }
+    if (!std::isfinite(j.position_rad) || !std::isfinite(j.velocity_rad_s)) {
+      latch(FaultReason::kBadFeedback, idx, cycle, 0.0);
+    } else if (j.position_rad < limits_[i].position_min_rad || j.position_rad > limits_[i].position_max_rad) {
+      latch(FaultReason::kPositionLimit, idx, cycle, j.position_rad);
+    } else if (std::fabs(j.velocity_rad_s) > limits_[i].velocity_limit_rad_s) {
+      latch(FaultReason::kVelocityLimit, idx, cycle, j.velocity_rad_s);
+    } else if (j.drive_error != 0) {
+      latch(FaultReason::kDriveError, idx, cycle, j.drive_error);
+    }
+  }
+  return !faulted();
+}
+
+bool Supervisor::reset() noexcept {
+  for (std::size_t i = 0; i < n_; ++i) {
+    if (age_[i] >= params_.watchdog_cycles) return false;
+  }
+  fault_ = Fault{};
+  consecutive_overruns_ = 0;
+  return true;
+}
+
+}  // namespace servoloop::rt
