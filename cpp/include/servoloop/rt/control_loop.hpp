@@ -70,6 +70,12 @@ class ControlLoop {
   /// Run cycles on CLOCK_MONOTONIC from the next period boundary until stop is set.
   void run(const std::atomic<bool>& stop) noexcept;
 
+  /// Drain received frames and route them to the drives (step 2; also used before run()).
+  void read_feedback() noexcept;
+
+  /// Index of the bus joint i is on.
+  std::size_t joint_bus(std::size_t i) const noexcept { return joints_[i].bus; }
+
   /// Start supervising: current feedback counts become the baseline; state -> running.
   void arm() noexcept;
 
@@ -83,7 +89,6 @@ class ControlLoop {
   std::size_t joint_count() const noexcept { return joints_.size(); }
 
  private:
-  void read_feedback() noexcept;
   void supervise(bool overran) noexcept;
   void compute_commands() noexcept;
   void write_commands() noexcept;

@@ -1,0 +1,127 @@
+// servoloopd: the control daemon. Loads a TOML config, brings the drives up, runs the control
+// loop on a real-time thread, serves the local control socket, and on SIGINT/SIGTERM (or a
+// "stop" request) disables every drive before it exits.
+#include <signal.h>
+
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+#include <iostream>
+#include <string>
+#include <thread>
+
+#include "servoloop/core/error.hpp"
+#include "servoloop/daemon/config.hpp"
+#include "servoloop/daemon/control_server.hpp"
+#include "servoloop/daemon/runtime.hpp"
+#include "servoloop/daemon/telemetry_writer.hpp"
+
+namespace {
+
+constexpr const char* kUsage =
+    "usage: servoloopd --config FILE [--socket PATH] [--csv PATH] [--enable-timeout-ms MS] [--check]\n"
+    "  --config FILE          TOML configuration (see docs/config.md)\n"
+    "  --socket PATH          control socket (overrides [socket].path)\n"
+    "  --csv PATH             telemetry CSV (overrides [telemetry].csv)\n"
+    "  --enable-timeout-ms MS how long to wait for every drive's first reply (default 2000)\n"
+    "  --check                validate the config and exit (0 = valid, 2 = invalid)\n";
+
+struct Args {
+  std::string config, socket, csv;
+  long enable_timeout_ms = 2000;
+  bool check = false;
+};
+
+[[noreturn]] void usage_error(const std::string& msg) {
+  std::cerr << "servoloopd: " << msg << "\n" << kUsage;
+  std::exit(2);
+}
+
+Args parse_args(int argc, char** argv) {
+  Args a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&]() -> std::string {
+      if (i + 1 >= argc) usage_error("option " + arg + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "--config") a.config = value();
+    else if (arg == "--socket") a.socket = value();
+    else if (arg == "--csv") a.csv = value();
+    else if (arg == "--enable-timeout-ms") {
+      const std::string v = value();
+      char* end = nullptr;
+      a.enable_timeout_ms = std::strtol(v.c_str(), &end, 10);
+      if (end == v.c_str() || *end != '\0' || a.enable_timeout_ms <= 0) usage_error("--enable-timeout-ms needs a positive integer, got '" + v + "'");
+    } else if (arg == "--check") a.check = true;
+    else if (arg == "--help" || arg == "-h") {
+      std::cout << kUsage;
+      std::exit(0);
+    } else usage_error("unknown option '" + arg + "'");
+  }
+  if (a.config.empty()) usage_error("--config FILE is required");
+  return a;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  using namespace servoloop;
+  const Args args = parse_args(argc, argv);
+
+  // Block the stop signals in every thread; one thread waits for them synchronously.
+  sigset_t stop_signals;
+  sigemptyset(&stop_signals);
+  sigaddset(&stop_signals, SIGINT);
+  sigaddset(&stop_signals, SIGTERM);
+  pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
+  signal(SIGPIPE, SIG_IGN);  // a client that hangs up must not kill the daemon
+
+  daemon::Config config;
+  try {
+    config = daemon::load_config_file(args.config);
+  } catch (const ConfigError& e) {
+    std::cerr << "servoloopd: invalid configuration\n" << e.what() << "\n";
+    return 2;
+  }
+  if (args.check) {
+    std::cout << "servoloopd: " << args.config << " is valid (" << config.joints.size() << " joints)\n";
+    return 0;
+  }
+  if (!args.socket.empty()) config.socket.path = args.socket;
+  if (!args.csv.empty()) config.telemetry.csv = args.csv;
+
+  std::atomic<bool> stop{false};
+  std::thread([&stop, stop_signals] {
+    int sig = 0;
+    sigwait(&stop_signals, &sig);
+    stop.store(true);
+  }).detach();
+
+  try {
+    daemon::Runtime runtime(config);
+    std::vector<std::string> names;
+    for (const auto& j : config.joints) names.push_back(j.name);
+    daemon::TelemetryWriter telemetry(config.telemetry.csv, names);
+    runtime.enable(std::chrono::milliseconds(args.enable_timeout_ms));
+    daemon::ControlServer server(runtime, {config.socket.path, config.socket.mode});
+    server.on_tick([&] { telemetry.drain(runtime.loop().telemetry()); });
+    runtime.start();
+    std::cout << "servoloopd: running " << config.joints.size() << " joint(s) at " << config.loop.rate_hz
+              << " Hz; socket " << config.socket.path.string() << std::endl;
+    for (const auto& note : runtime.realtime().notes) std::cout << "servoloopd: note: " << note << std::endl;
+    server.serve(stop);
+    runtime.stop();
+    telemetry.drain(runtime.loop().telemetry());
+    telemetry.flush();
+    const std::string status = server.handle_request(R"({"cmd":"status"})");
+    std::cout << "servoloopd: stopped; drives disabled; telemetry records " << telemetry.records() << "\n"
+              << status << std::endl;
+  } catch (const Error& e) {
+    std::cerr << "servoloopd: " << e.what() << std::endl;
+    return 3;
+  }
+  return 0;
+}

@@ -1,0 +1,72 @@
+#pragma once
+// Runtime assembly: turns a validated Config into open buses, drives, controllers and a control
+// loop, brings the drives up, runs the loop on a real-time thread and takes everything down
+// safely. All allocation happens here, before the loop starts.
+#include <atomic>
+#include <chrono>
+#include <memory>
+#include <optional>
+#include <pthread.h>
+#include <string>
+#include <vector>
+
+#include "servoloop/can/bus.hpp"
+#include "servoloop/control/controller.hpp"
+#include "servoloop/daemon/config.hpp"
+#include "servoloop/drivers/drive.hpp"
+#include "servoloop/rt/control_loop.hpp"
+
+namespace servoloop::daemon {
+
+/// What the operating system granted the control thread (reported, never fatal).
+struct RealtimeReport {
+  bool sched_fifo = false;
+  int priority = 0;
+  bool memory_locked = false;
+  bool cpu_pinned = false;
+  std::vector<std::string> notes;  ///< why something was not granted
+};
+
+class Runtime {
+ public:
+  explicit Runtime(Config config);
+  ~Runtime();
+  Runtime(const Runtime&) = delete;
+  Runtime& operator=(const Runtime&) = delete;
+
+  /// Enable every drive and wait (bounded) until each has answered; sets hold setpoints.
+  /// Throws TimeoutError naming the joints that stayed silent.
+  void enable(std::chrono::milliseconds timeout);
+
+  /// Start the control thread (SCHED_FIFO and mlockall when permitted).
+  void start();
+
+  /// Stop the control thread, then command zero torque and disable every drive.
+  void stop();
+
+  /// Validate and publish a new setpoint; returns an error message, or empty on success.
+  std::string set_setpoint(std::string_view joint, double position_rad, double velocity_rad_s,
+                           double torque_ff_nm);
+
+  std::optional<std::size_t> joint_index(std::string_view name) const;
+  const Config& config() const noexcept { return config_; }
+  rt::ControlLoop& loop() noexcept { return *loop_; }
+  const RealtimeReport& realtime() const noexcept { return realtime_; }
+  bool running() const noexcept { return thread_started_; }
+
+ private:
+  static void* thread_main(void* self);
+  void send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept);
+
+  Config config_;
+  std::vector<std::unique_ptr<can::Bus>> buses_;
+  std::vector<std::unique_ptr<drivers::Drive>> drives_;
+  std::vector<std::unique_ptr<control::Controller>> controllers_;
+  std::unique_ptr<rt::ControlLoop> loop_;
+  RealtimeReport realtime_;
+  pthread_t thread_{};
+  bool thread_started_ = false;
+  std::atomic<bool> stop_{false};
+};
+
+}  // namespace servoloop::daemon

@@ -1,0 +1,222 @@
+#include "servoloop/daemon/control_server.hpp"
+
+#include <fcntl.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <nlohmann/json.hpp>
+#include <vector>
+
+#include "servoloop/core/error.hpp"
+#include "servoloop/daemon/runtime.hpp"
+#include "servoloop/rt/supervisor.hpp"
+
+namespace servoloop::daemon {
+
+using nlohmann::json;
+
+namespace {
+
+constexpr const char* kStateNames[] = {"starting", "running", "fault", "stopping", "stopped"};
+
+json duration_json(const rt::DurationSummary& d) {
+  return {{"count", d.count},           {"mean_us", d.mean_ns * 1e-3},       {"min_us", 1e-3 * d.min_ns},
+          {"max_us", 1e-3 * d.max_ns}, {"p50_us", 1e-3 * d.p50_ns},          {"p99_us", 1e-3 * d.p99_ns},
+          {"p999_us", 1e-3 * d.p999_ns}};
+}
+
+json error_reply(const std::string& message) { return {{"ok", false}, {"error", message}}; }
+
+int open_listener(const std::filesystem::path& path, unsigned mode) {
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  const std::string p = path.string();
+  if (p.size() >= sizeof(addr.sun_path)) {
+    throw Error("socket path too long (max " + std::to_string(sizeof(addr.sun_path) - 1) + " bytes): " + p);
+  }
+  std::memcpy(addr.sun_path, p.c_str(), p.size() + 1);
+  std::error_code ec;
+  std::filesystem::create_directories(path.parent_path(), ec);
+  const int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
+  if (fd < 0) throw Error(std::string("socket(AF_UNIX): ") + std::strerror(errno));
+  ::unlink(p.c_str());  // a stale socket from a crashed run would make bind fail
+  if (bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0 || listen(fd, 8) != 0) {
+    const int e = errno;
+    ::close(fd);
+    throw Error("cannot listen on '" + p + "': " + std::strerror(e));
+  }
+  ::chmod(p.c_str(), static_cast<mode_t>(mode));
+  return fd;
+}
+
+struct Client {
+  int fd;
+  std::string in;
+  std::string out;
+};
+
+}  // namespace
+
+ControlServer::ControlServer(Runtime& runtime, ServerParams params)
+    : runtime_(runtime), params_(std::move(params)) {
+  listen_fd_ = open_listener(params_.socket_path, params_.socket_mode);
+}
+
+ControlServer::~ControlServer() {
+  if (listen_fd_ >= 0) {
+    ::close(listen_fd_);
+    ::unlink(params_.socket_path.c_str());
+  }
+}
+
+static json status_json(Runtime& runtime) {
+  const rt::LoopStatus s = runtime.loop().status().load();
+  const Config& cfg = runtime.config();
+  json joints = json::array();
+  for (std::size_t i = 0; i < cfg.joints.size(); ++i) {
+    const rt::JointSample& j = s.last.joints[i];
+    joints.push_back({{"name", cfg.joints[i].name},
+                      {"setpoint", j.setpoint_rad},
+                      {"position", j.position_rad},
+                      {"velocity", j.velocity_rad_s},
+                      {"torque", j.torque_nm},
+                      {"command", j.command_nm},
+                      {"feedback_age_cycles", j.feedback_age}});
+  }
+  json fault = nullptr;
+  if (s.fault.reason != rt::FaultReason::kNone) {
+    fault = {{"reason", std::string(rt::to_string(s.fault.reason))},
+             {"joint", s.fault.joint >= 0 ? json(cfg.joints[static_cast<std::size_t>(s.fault.joint)].name) : json(nullptr)},
+             {"cycle", s.fault.cycle},
+             {"value", s.fault.value}};
+  }
+  const RealtimeReport& rtr = runtime.realtime();
+  return {{"ok", true},
+          {"state", kStateNames[static_cast<int>(s.last.state)]},
+          {"cycle", s.last.cycle},
+          {"rate_hz", cfg.loop.rate_hz},
+          {"fault", fault},
+          {"joints", joints},
+          {"timing", {{"overruns", s.overruns}, {"wake_latency", duration_json(s.wake_latency)},
+                      {"compute", duration_json(s.compute)}}},
+          {"counters", {{"rx_frames", s.rx_frames}, {"rx_unrouted", s.rx_unrouted},
+                        {"rx_malformed", s.rx_malformed}, {"tx_frames", s.tx_frames},
+                        {"tx_failed", s.tx_failed}, {"missed_replies", s.missed_replies},
+                        {"telemetry_dropped", s.telemetry_dropped}}},
+          {"realtime", {{"sched_fifo", rtr.sched_fifo}, {"priority", rtr.priority},
+                        {"memory_locked", rtr.memory_locked}, {"cpu_pinned", rtr.cpu_pinned},
+                        {"notes", rtr.notes}}}};
+}
+
+static double number_or(const json& req, const char* key, double fallback, std::string& err) {
+  if (!req.contains(key)) return fallback;
+  const json& v = req.at(key);
+  if (!v.is_number()) {
+    err = std::string("'") + key + "' must be a number";
+    return fallback;
+  }
+  return v.get<double>();
+}
+
+std::string ControlServer::handle_request(std::string_view line) {
+  json req = json::parse(line.begin(), line.end(), nullptr, /*allow_exceptions=*/false);
+  if (req.is_discarded() || !req.is_object()) {
+    return error_reply("request is not a JSON object (expected e.g. {\"cmd\":\"status\"})").dump();
+  }
+  const auto cmd_it = req.find("cmd");
+  if (cmd_it == req.end() || !cmd_it->is_string()) {
+    return error_reply("missing \"cmd\" (accepted: status, set, reset, stop)").dump();
+  }
+  const std::string cmd = cmd_it->get<std::string>();
+  if (cmd == "status") return status_json(runtime_).dump();
+  if (cmd == "set") {
+    if (!req.contains("joint") || !req["joint"].is_string()) return error_reply("'set' needs \"joint\": NAME").dump();
+    if (!req.contains("position")) return error_reply("'set' needs \"position\": RAD").dump();
+    std::string err;
+    const double p = number_or(req, "position", 0.0, err);
+    const double v = number_or(req, "velocity", 0.0, err);
+    const double t = number_or(req, "torque_ff", 0.0, err);
+    if (err.empty()) err = runtime_.set_setpoint(req["joint"].get<std::string>(), p, v, t);
+    return err.empty() ? json{{"ok", true}}.dump() : error_reply(err).dump();
+  }
+  if (cmd == "reset") {
+    runtime_.loop().request_reset();
+    return json{{"ok", true}, {"note", "reset requested; check status for the outcome"}}.dump();
+  }
+  if (cmd == "stop") {
+    stop_requested_.store(true);
+    return json{{"ok", true}}.dump();
+  }
+  return error_reply("unknown cmd '" + cmd + "' (accepted: status, set, reset, stop)").dump();
+}
+
+void ControlServer::serve(const std::atomic<bool>& stop) {
+  std::vector<Client> clients;
+  std::vector<pollfd> fds;
+  char buf[4096];
+  while (!stop.load() && !stop_requested_.load()) {
+    fds.clear();
+    fds.push_back({listen_fd_, POLLIN, 0});
+    for (const auto& c : clients) {
+      fds.push_back({c.fd, static_cast<short>(POLLIN | (c.out.empty() ? 0 : POLLOUT)), 0});
+    }
+    if (poll(fds.data(), fds.size(), 20) < 0 && errno != EINTR) break;
+    if (fds[0].revents & POLLIN) {
+      const int cfd = accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
+      if (cfd >= 0) {
+        if (clients.size() >= params_.max_clients) {
+          const std::string msg = error_reply("too many clients").dump() + "\n";
+          [[maybe_unused]] auto w = ::write(cfd, msg.data(), msg.size());
+          ::close(cfd);
+        } else {
+          clients.push_back({cfd, {}, {}});
+        }
+      }
+    }
+    for (std::size_t i = 0; i < clients.size(); ++i) {
+      Client& c = clients[i];
+      const short rev = fds[i + 1].revents;
+      bool drop = (rev & (POLLERR | POLLHUP | POLLNVAL)) != 0 && !(rev & POLLIN);
+      if (rev & POLLIN) {
+        const ssize_t n = ::read(c.fd, buf, sizeof(buf));
+        if (n <= 0) {
+          drop = drop || n == 0 || (errno != EAGAIN && errno != EINTR);
+        } else {
+          c.in.append(buf, static_cast<std::size_t>(n));
+        }
+        std::size_t pos;
+        while ((pos = c.in.find('\n')) != std::string::npos) {
+          c.out += handle_request(std::string_view(c.in).substr(0, pos)) + "\n";
+          c.in.erase(0, pos + 1);
+        }
+        if (c.in.size() > params_.max_request_bytes) {
+          c.out += error_reply("request longer than " + std::to_string(params_.max_request_bytes) +
+                               " bytes; connection closed").dump() + "\n";
+          c.in.clear();
+          [[maybe_unused]] auto w = ::write(c.fd, c.out.data(), c.out.size());
+          drop = true;
+        }
+      }
+      if (!drop && !c.out.empty()) {
+        const ssize_t n = ::write(c.fd, c.out.data(), c.out.size());
+        if (n > 0) c.out.erase(0, static_cast<std::size_t>(n));
+        else if (n < 0 && errno != EAGAIN && errno != EINTR) drop = true;
+      }
+      if (drop) {
+        ::close(c.fd);
+        c.fd = -1;
+      }
+    }
+    std::erase_if(clients, [](const Client& c) { return c.fd < 0; });
+    if (on_tick_) on_tick_();
+  }
+  for (auto& c : clients) ::close(c.fd);
+}
+
+}  // namespace servoloop::daemon

@@ -1,0 +1,215 @@
+#include "servoloop/daemon/runtime.hpp"
+
+#include <sched.h>
+#include <sys/mman.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <thread>
+
+#include "factories.hpp"
+#include "servoloop/core/error.hpp"
+#include "servoloop/core/time.hpp"
+
+namespace servoloop::daemon {
+
+namespace {
+
+std::vector<can::Bus*> raw(const std::vector<std::unique_ptr<can::Bus>>& v) {
+  std::vector<can::Bus*> out;
+  for (const auto& p : v) out.push_back(p.get());
+  return out;
+}
+
+std::size_t bus_index(const Config& cfg, const std::string& name) {
+  for (std::size_t i = 0; i < cfg.buses.size(); ++i) {
+    if (cfg.buses[i].name == name) return i;
+  }
+  throw ConfigError("joint refers to unknown bus '" + name + "'");  // the validator prevents this
+}
+
+}  // namespace
+
+Runtime::Runtime(Config config) : config_(std::move(config)) {
+  for (const auto& b : config_.buses) buses_.push_back(make_bus(b));
+  std::vector<rt::LoopJoint> joints;
+  std::vector<rt::ControllerGroup> groups;
+  for (std::size_t i = 0; i < config_.joints.size(); ++i) {
+    const JointConfig& j = config_.joints[i];
+    drives_.push_back(make_drive(j));
+    rt::LoopJoint lj;
+    lj.drive = drives_.back().get();
+    lj.bus = bus_index(config_, j.bus);
+    lj.torque_limit_nm = j.torque_limit_nm;
+    lj.limits = {j.position_min_rad, j.position_max_rad, j.velocity_limit_rad_s};
+    joints.push_back(lj);
+    controllers_.push_back(make_controller(j, config_.loop.rate_hz));
+    groups.push_back({controllers_.back().get(), {i}});
+  }
+  rt::LoopParams lp;
+  lp.rate_hz = config_.loop.rate_hz;
+  lp.telemetry_decimation = config_.telemetry.decimation;
+  lp.supervisor.watchdog_cycles = config_.loop.watchdog_cycles;
+  lp.supervisor.overrun_limit = config_.loop.overrun_limit;
+  loop_ = std::make_unique<rt::ControlLoop>(lp, raw(buses_), std::move(joints), std::move(groups),
+                                            config_.telemetry.ring_capacity);
+}
+
+Runtime::~Runtime() {
+  if (thread_started_) stop();
+}
+
+void Runtime::send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept) {
+  for (std::size_t i = 0; i < drives_.size(); ++i) {
+    std::vector<can::Frame> frames(drives_[i]->max_frames_per_call());
+    const std::size_t n = ((*drives_[i]).*encode)(frames);
+    can::Bus& bus = *buses_[loop_->joint_bus(i)];
+    for (std::size_t k = 0; k < n; ++k) {
+      // Outside the loop a full transmit queue is worth a short wait rather than a lost frame.
+      for (int attempt = 0; attempt < 100 && bus.send(frames[k]) == can::SendStatus::kWouldBlock; ++attempt) {
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));
+      }
+    }
+  }
+}
+
+void Runtime::enable(std::chrono::milliseconds timeout) {
+  send_to_all(&drivers::Drive::encode_enable);
+  const std::int64_t deadline = monotonic_ns() + static_cast<std::int64_t>(timeout.count()) * 1'000'000;
+  auto all_answered = [&] {
+    for (const auto& d : drives_) {
+      if (d->feedback_count() == 0) return false;
+    }
+    return true;
+  };
+  while (!all_answered() && monotonic_ns() < deadline) {
+    for (const auto& b : buses_) b->wait_readable(5'000'000);
+    loop_->read_feedback();
+  }
+  if (!all_answered()) {
+    std::string silent;
+    for (std::size_t i = 0; i < drives_.size(); ++i) {
+      if (drives_[i]->feedback_count() != 0) continue;
+      const JointConfig& j = config_.joints[i];
+      silent += (silent.empty() ? "" : ", ") + j.name + " (" + j.protocol + " node " +
+                std::to_string(j.node_id) + " on bus " + j.bus + ")";
+    }
+    send_to_all(&drivers::Drive::encode_disable);
+    throw TimeoutError("no reply within " + std::to_string(timeout.count()) + " ms from: " + silent +
+                       "; is the drive powered and on that bus (or servoloop-sim running)?");
+  }
+  rt::SetpointTable table;
+  for (std::size_t i = 0; i < drives_.size(); ++i) {
+    const auto& init = config_.joints[i].initial_setpoint_rad;
+    table.joints[i].position_rad = init ? *init : drives_[i]->state().position_rad;
+  }
+  loop_->setpoints().store(table);
+  loop_->arm();
+}
+
+void* Runtime::thread_main(void* self) {
+  auto* rt = static_cast<Runtime*>(self);
+  rt->loop_->run(rt->stop_);
+  return nullptr;
+}
+
+void Runtime::start() {
+  const LoopConfig& lc = config_.loop;
+  if (lc.lock_memory) {
+    if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
+      realtime_.memory_locked = true;
+    } else {
+      realtime_.notes.push_back(std::string("mlockall failed: ") + std::strerror(errno) +
+                                " (raise RLIMIT_MEMLOCK or grant CAP_IPC_LOCK)");
+    }
+  }
+  pthread_attr_t attr;
+  pthread_attr_init(&attr);
+  if (lc.priority > 0) {
+    sched_param sp{};
+    sp.sched_priority = lc.priority;
+    pthread_attr_setinheritsched(&attr, PTHREAD_EXPLICIT_SCHED);
+    pthread_attr_setschedpolicy(&attr, SCHED_FIFO);
+    pthread_attr_setschedparam(&attr, &sp);
+  }
+  if (lc.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    CPU_SET(lc.cpu, &set);
+    pthread_attr_setaffinity_np(&attr, sizeof(set), &set);
+  }
+  int rc = pthread_create(&thread_, &attr, &Runtime::thread_main, this);
+  if (rc == EPERM && (lc.priority > 0 || lc.cpu >= 0)) {
+    realtime_.notes.push_back("SCHED_FIFO priority " + std::to_string(lc.priority) +
+                              " not permitted (run as root, grant CAP_SYS_NICE or set rtprio in limits.conf);"
+                              " running with the default scheduler");
+    pthread_attr_destroy(&attr);
+    pthread_attr_init(&attr);
+    if (lc.cpu >= 0) {
+      cpu_set_t set;
+      CPU_ZERO(&set);
+      CPU_SET(lc.cpu, &set);
+      pthread_attr_setaffinity_np(&attr, sizeof(set), &set);
+    }
+    rc = pthread_create(&thread_, &attr, &Runtime::thread_main, this);
+  }
+  pthread_attr_destroy(&attr);
+  if (rc != 0) throw RealtimeError(std::string("cannot start the control thread: ") + std::strerror(rc));
+  thread_started_ = true;
+  pthread_setname_np(thread_, "servoloop-rt");
+  int policy = 0;
+  sched_param sp{};
+  if (pthread_getschedparam(thread_, &policy, &sp) == 0) {
+    realtime_.sched_fifo = policy == SCHED_FIFO;
+    realtime_.priority = sp.sched_priority;
+  }
+  if (lc.cpu >= 0) {
+    cpu_set_t set;
+    CPU_ZERO(&set);
+    realtime_.cpu_pinned = pthread_getaffinity_np(thread_, sizeof(set), &set) == 0 && CPU_ISSET(lc.cpu, &set) &&
+                           CPU_COUNT(&set) == 1;
+  }
+}
+
+void Runtime::stop() {
+  if (thread_started_) {
+    stop_.store(true, std::memory_order_release);
+    pthread_join(thread_, nullptr);
+    thread_started_ = false;
+  }
+  send_to_all(&drivers::Drive::encode_disable);
+}
+
+std::optional<std::size_t> Runtime::joint_index(std::string_view name) const {
+  for (std::size_t i = 0; i < config_.joints.size(); ++i) {
+    if (config_.joints[i].name == name) return i;
+  }
+  return std::nullopt;
+}
+
+std::string Runtime::set_setpoint(std::string_view joint, double position_rad, double velocity_rad_s,
+                                  double torque_ff_nm) {
+  const auto idx = joint_index(joint);
+  if (!idx) {
+    std::string known;
+    for (const auto& j : config_.joints) known += (known.empty() ? "" : ", ") + j.name;
+    return "unknown joint '" + std::string(joint) + "' (joints: " + known + ")";
+  }
+  const JointConfig& j = config_.joints[*idx];
+  if (!std::isfinite(position_rad) || !std::isfinite(velocity_rad_s) || !std::isfinite(torque_ff_nm)) {
+    return "setpoint values must be finite numbers";
+  }
+  if (position_rad < j.position_min_rad || position_rad > j.position_max_rad) {
+    return "position " + std::to_string(position_rad) + " rad is outside the limits of joint '" + j.name +
+           "' [" + std::to_string(j.position_min_rad) + ", " + std::to_string(j.position_max_rad) + "]";
+  }
+  if (std::fabs(velocity_rad_s) > j.velocity_limit_rad_s) return "velocity above the joint's velocity_limit";
+  if (std::fabs(torque_ff_nm) > j.torque_limit_nm) return "torque_ff above the joint's torque_limit";
+  rt::SetpointTable table = loop_->setpoints().load();
+  table.joints[*idx] = {position_rad, velocity_rad_s, 0.0, torque_ff_nm};
+  loop_->setpoints().store(table);
+  return {};
+}
+
+}  // namespace servoloop::daemon

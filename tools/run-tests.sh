@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# Every test of both languages, after tools/setup.sh has built build/py and .venv:
+#   1. C++ unit tests (GoogleTest under ctest), from the build pip made (warnings as errors);
+#   2. Python tests (pytest, tests/python) against the installed package;
+#   3. vcan integration tests (pytest, tests/vcan) inside the vcan harness: real SocketCAN,
+#      simulator and daemon as separate processes;
+#   4. the C++ tests again under ASan+UBSan, and the threaded ones under TSan.
+# Set SERVOLOOP_SKIP_SANITIZERS=1 to skip 4 while iterating. Results: build/test-results/*.xml,
+# summed up in the last line.
+set -uo pipefail
+cd "$(dirname "$(readlink -f "$0")")/.."
+results=build/test-results
+rm -rf "$results" && mkdir -p "$results"
+py=.venv/bin/python
+failed=()
+
+step() { printf '\n\033[1m== %s\033[0m\n' "$*"; }
+run() { local name=$1; shift; "$@" || failed+=("$name"); }
+
+step "C++ unit tests (ctest)"
+run ctest ctest --test-dir build/py -L cpp --output-on-failure -j2 --output-junit "$PWD/$results/ctest.xml"
+
+step "Python tests (pytest tests/python)"
+run pytest "$py" -m pytest tests/python -q -p no:cacheprovider --junitxml="$results/pytest.xml"
+
+step "vcan integration tests (pytest tests/vcan, inside the vcan harness)"
+run vcan tools/vcan-run --count 2 --timeout 1200 -- "$py" -m pytest tests/vcan -q -p no:cacheprovider \
+  --junitxml="$results/vcan.xml"
+
+if [ "${SERVOLOOP_SKIP_SANITIZERS:-0}" != 1 ]; then
+  step "C++ unit tests under ASan + UBSan"
+  run asan-build cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOLOOP_WERROR=ON \
+    -DSERVOLOOP_SANITIZE=address,undefined -DSERVOLOOP_BUILD_APPS=OFF -DSERVOLOOP_BUILD_PYTHON=OFF >/dev/null
+  run asan-build cmake --build build/asan -j2
+  run asan ctest --test-dir build/asan -L cpp --output-on-failure -j2 --output-junit "$PWD/$results/asan.xml"
+
+  step "threaded C++ tests under TSan (core, rt)"
+  run tsan-build cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOLOOP_WERROR=ON \
+    -DSERVOLOOP_SANITIZE=thread -DSERVOLOOP_BUILD_APPS=OFF -DSERVOLOOP_BUILD_PYTHON=OFF >/dev/null
+  run tsan-build cmake --build build/tsan -j2 --target test_core test_rt
+  run tsan ctest --test-dir build/tsan -L 'core|rt' --output-on-failure --output-junit "$PWD/$results/tsan.xml"
+fi
+
+step "summary"
+"$py" tools/junit_summary.py "$results"/*.xml
+if [ ${#failed[@]} -ne 0 ]; then
+  echo "failed steps: ${failed[*]}"
+  exit 1
+fi
