@@ -1,0 +1,167 @@
+"""Fixtures for the vcan integration tests: real SocketCAN (vcan), servoloop-sim and servoloopd
+as separate processes. Run through the harness: `tools/vcan-run --count 2 -- pytest tests/vcan`."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import pytest
+
+from servoloop import client
+from servoloop.demo import tool_path
+
+REPO = Path(__file__).resolve().parents[2]
+DATA = REPO / "tests" / "data"
+
+
+def _have_vcan(name: str) -> bool:
+    return Path(f"/sys/class/net/{name}").exists()
+
+
+def pytest_collection_modifyitems(config, items):
+    if _have_vcan("vcan0"):
+        return
+    skip = pytest.mark.skip(reason="no vcan0: run through the harness (tools/vcan-run -- pytest tests/vcan)")
+    for item in items:
+        item.add_marker(skip)
+
+
+JOINT_CONFIG = """\
+[loop]
+rate_hz = {rate_hz}
+watchdog_cycles = {watchdog_cycles}
+
+[socket]
+path = "{socket}"
+
+[telemetry]
+csv = "{csv}"
+
+[buses.can0]
+interface = "{iface}"
+
+[joints.j1]
+bus = "can0"
+protocol = "mit"
+node_id = {node_id}
+model = "AK80-6"
+position_limits = [-3.0, 3.0]
+velocity_limit = 30.0
+torque_limit = 6.0
+initial_setpoint = 0.0
+
+[joints.j1.controller]
+type = "pid"
+kp = 25.0
+ki = 10.0
+kd = 1.2
+derivative = "measured"
+anti_windup = "back_calculation"
+"""
+
+
+def wait_line(proc: subprocess.Popen, needle: str, timeout: float) -> str:
+    """Read proc's stdout until a line containing needle appears (the process keeps running)."""
+    deadline = time.monotonic() + timeout
+    seen = []
+    while time.monotonic() < deadline:
+        line = proc.stdout.readline()
+        if line:
+            seen.append(line)
+            if needle in line:
+                return line
+        elif proc.poll() is not None:
+            break
+    raise AssertionError(f"{proc.args[0]}: no '{needle}' within {timeout} s; output:\n{''.join(seen)}")
+
+
+class Rig:
+    """One simulator and one daemon on a vcan interface, with a socket client."""
+
+    def __init__(self, workdir: Path, iface: str = "vcan0"):
+        self.workdir = workdir
+        self.iface = iface
+        self.socket = str(Path(os.environ.get("SERVOLOOP_RUNTIME_DIR") or tempfile.mkdtemp()) /
+                          f"rig-{os.getpid()}-{id(self)}.sock")
+        self.csv = workdir / "telemetry.csv"
+        self.sim_state = workdir / "sim-state.json"
+        self.sim: subprocess.Popen | None = None
+        self.daemon: subprocess.Popen | None = None
+
+    def start_sim(self, motor: str = "id=1,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05") -> None:
+        self.sim = subprocess.Popen([tool_path("servoloop-sim"), "--bus", self.iface, "--motor", motor,
+                                     "--state-file", str(self.sim_state)],
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        wait_line(self.sim, "ready", 30)
+
+    def write_config(self, **overrides) -> Path:
+        values = dict(rate_hz=1000, watchdog_cycles=100, socket=self.socket, csv=self.csv, iface=self.iface,
+                      node_id=1)
+        values.update(overrides)
+        path = self.workdir / "rig.toml"
+        path.write_text(JOINT_CONFIG.format(**values))
+        return path
+
+    def start_daemon(self, **overrides) -> None:
+        config = self.write_config(**overrides)
+        self.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)],
+                                       stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+        wait_line(self.daemon, "servoloopd: running", 30)
+        client.wait_for_socket(self.socket, timeout=30, proc=self.daemon)
+
+    def client(self) -> client.Client:
+        return client.Client(self.socket)
+
+    def status(self) -> dict:
+        with self.client() as c:
+            return c.status()
+
+    def wait_status(self, predicate, timeout: float, what: str) -> dict:
+        deadline = time.monotonic() + timeout
+        status = self.status()
+        while not predicate(status):
+            if time.monotonic() > deadline:
+                raise AssertionError(f"timed out after {timeout} s waiting for {what}; last status:\n"
+                                     f"{json.dumps(status, indent=1)}")
+            time.sleep(0.05)
+            status = self.status()
+        return status
+
+    def terminate(self, proc: subprocess.Popen | None, sig=signal.SIGTERM, timeout: float = 20) -> str:
+        if proc is None:
+            return ""
+        if proc.poll() is None:
+            proc.send_signal(sig)
+        out, _ = proc.communicate(timeout=timeout)
+        return out or ""
+
+    def close(self) -> None:
+        for p in (self.daemon, self.sim):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.communicate()
+
+
+@pytest.fixture
+def rig(tmp_path):
+    r = Rig(tmp_path)
+    yield r
+    r.close()
+
+
+@pytest.fixture
+def python_can_bus():
+    can = pytest.importorskip("can")
+    bus = can.Bus(interface="socketcan", channel="vcan0", fd=True)
+    yield bus
+    bus.shutdown()
+
+
+__all__ = ["Rig", "DATA", "REPO", "wait_line", "sys"]

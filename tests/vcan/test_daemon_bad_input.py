@@ -1,0 +1,60 @@
+"""Bad input never crashes the daemon or moves the motor unsafely; it is refused or counted."""
+
+from __future__ import annotations
+
+import socket
+import time
+
+import pytest
+
+
+def _raw_socket(path: str) -> socket.socket:
+    s = socket.socket(socket.AF_UNIX, socket.SOCK_STREAM)
+    s.settimeout(5)
+    s.connect(path)
+    return s
+
+
+def test_malformed_requests_get_errors_and_the_daemon_keeps_running(rig):
+    rig.start_sim()
+    rig.start_daemon()
+    with rig.client() as c:
+        for line, needle in [
+            ("not json", "not a JSON object"),
+            ("[1, 2]", "not a JSON object"),
+            ('{"cmd": 7}', "missing \"cmd\""),
+            ('{"cmd": "fly"}', "unknown cmd"),
+            ('{"cmd": "set", "joint": "nope", "position": 0.1}', "unknown joint"),
+            ('{"cmd": "set", "joint": "j1"}', "needs \"position\""),
+            ('{"cmd": "set", "joint": "j1", "position": "high"}', "must be a number"),
+            ('{"cmd": "set", "joint": "j1", "position": NaN}', "not a JSON object"),  # JSON has no NaN
+            ('{"cmd": "set", "joint": "j1", "position": 1e400}', "finite"),
+            ('{"cmd": "set", "joint": "j1", "position": 10.0}', "outside the limits"),
+        ]:
+            reply = c.raw(line)
+            assert reply["ok"] is False, line
+            assert needle in reply["error"], (line, reply)
+        assert c.status()["joints"][0]["setpoint"] == 0.0, "no refused request changed the setpoint"
+    # An oversized request line is refused and that client dropped; others are unaffected.
+    s = _raw_socket(rig.socket)
+    s.sendall(b"x" * (200 * 1024))
+    reply = s.recv(4096)
+    assert b"longer than" in reply
+    s.close()
+    assert rig.status()["state"] == "running"
+
+
+def test_malformed_frames_and_unknown_node_ids_are_counted_not_fatal(rig, python_can_bus):
+    can = pytest.importorskip("can")
+    rig.start_sim()
+    rig.start_daemon()
+    before = rig.status()["counters"]
+    # Frames for node ids nobody drives, and short garbage that claims to come from our motor.
+    for i in range(20):
+        python_can_bus.send(can.Message(arbitration_id=0x055, data=[i] * 6, is_extended_id=False))
+        python_can_bus.send(can.Message(arbitration_id=0x1ABCDE, data=[1, 2, 3], is_extended_id=True))
+    time.sleep(0.5)
+    after = rig.wait_status(lambda s: s["counters"]["rx_unrouted"] >= before["rx_unrouted"] + 40,
+                            timeout=10, what="unknown frames counted")
+    assert after["state"] == "running" and after["fault"] is None
+    assert rig.daemon.poll() is None
