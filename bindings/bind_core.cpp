@@ -16,21 +16,21 @@ void bind_core(py::module_& m) {
   static py::exception<TimeoutError> timeout_error(m, "TimeoutError", error.ptr());
   static py::exception<RealtimeError> realtime_error(m, "RealtimeError", error.ptr());
   py::register_exception_translator([](std::exception_ptr p) {
-    // Most-derived first: pybind11 tries translators in reverse registration order.
+    // Most-derived first. PyErr_SetString works with every pybind11 from 2.10 to 3.x.
     try {
       if (p) std::rethrow_exception(p);
     } catch (const ConfigError& e) {
-      config_error(e.what());
+      PyErr_SetString(config_error.ptr(), e.what());
     } catch (const CanError& e) {
-      can_error(e.what());
+      PyErr_SetString(can_error.ptr(), e.what());
     } catch (const ProtocolError& e) {
-      protocol_error(e.what());
+      PyErr_SetString(protocol_error.ptr(), e.what());
     } catch (const TimeoutError& e) {
-      timeout_error(e.what());
+      PyErr_SetString(timeout_error.ptr(), e.what());
     } catch (const RealtimeError& e) {
-      realtime_error(e.what());
+      PyErr_SetString(realtime_error.ptr(), e.what());
     } catch (const Error& e) {
-      error(e.what());
+      PyErr_SetString(error.ptr(), e.what());
     }
   });
   m.attr("__version__") = SERVOLOOP_VERSION;

@@ -119,7 +119,7 @@ def build_parser() -> argparse.ArgumentParser:
 def _vcan(rest: list[str]) -> int:
     from . import vcan
 
-    return vcan.main(rest)
+    return vcan.main(rest, prog="servoloop vcan")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -26,9 +26,10 @@ namespace {
 constexpr const char* kStateNames[] = {"starting", "running", "fault", "stopping", "stopped"};
 
 json duration_json(const rt::DurationSummary& d) {
-  return {{"count", d.count},           {"mean_us", d.mean_ns * 1e-3},       {"min_us", 1e-3 * d.min_ns},
-          {"max_us", 1e-3 * d.max_ns}, {"p50_us", 1e-3 * d.p50_ns},          {"p99_us", 1e-3 * d.p99_ns},
-          {"p999_us", 1e-3 * d.p999_ns}};
+  auto us = [](std::int64_t ns) { return 1e-3 * static_cast<double>(ns); };
+  return {{"count", d.count},         {"mean_us", d.mean_ns * 1e-3}, {"min_us", us(d.min_ns)},
+          {"max_us", us(d.max_ns)},   {"p50_us", us(d.p50_ns)},      {"p99_us", us(d.p99_ns)},
+          {"p999_us", us(d.p999_ns)}};
 }
 
 json error_reply(const std::string& message) { return {{"ok", false}, {"error", message}}; }

@@ -92,7 +92,7 @@ void Runtime::enable(std::chrono::milliseconds timeout) {
     for (std::size_t i = 0; i < drives_.size(); ++i) {
       if (drives_[i]->feedback_count() != 0) continue;
       const JointConfig& j = config_.joints[i];
-      silent += (silent.empty() ? "" : ", ") + j.name + " (" + j.protocol + " node " +
+      silent += (silent.empty() ? "" : ", ") + j.name + " (" + std::string(to_string(j.protocol)) + " node " +
                 std::to_string(j.node_id) + " on bus " + j.bus + ")";
     }
     send_to_all(&drivers::Drive::encode_disable);

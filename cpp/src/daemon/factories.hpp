@@ -1,0 +1,21 @@
+#pragma once
+// Config -> objects: the one place that knows which class implements which config choice.
+#include <memory>
+
+#include "servoloop/can/bus.hpp"
+#include "servoloop/control/controller.hpp"
+#include "servoloop/daemon/config.hpp"
+#include "servoloop/drivers/drive.hpp"
+
+namespace servoloop::daemon {
+
+/// Open the bus a BusConfig names (SocketCAN).
+std::unique_ptr<can::Bus> make_bus(const BusConfig& bus);
+
+/// The drive for a joint's protocol, node id and model.
+std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint);
+
+/// The joint's controller, running at rate_hz.
+std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, double rate_hz);
+
+}  // namespace servoloop::daemon
