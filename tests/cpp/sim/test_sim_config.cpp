@@ -1,0 +1,115 @@
+// --motor spec parsing (defaults, every key, the error messages) and the state JSON (parsed back
+// with nlohmann_json, an independent reader).
+#include <gtest/gtest.h>
+
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "servoloop/can/virtual_bus.hpp"
+#include "servoloop/core/error.hpp"
+#include "servoloop/sim/sim_config.hpp"
+
+namespace mit = servoloop::drivers::mit;
+using servoloop::ConfigError;
+using servoloop::sim::MotorSpec;
+using servoloop::sim::parse_motor_spec;
+
+namespace {
+
+std::string error_of(const std::string& spec) {
+  try {
+    parse_motor_spec(spec);
+  } catch (const ConfigError& e) {
+    return e.what();
+  }
+  return "";
+}
+
+bool contains(const std::string& haystack, const std::string& needle) {
+  return haystack.find(needle) != std::string::npos;
+}
+
+}  // namespace
+
+TEST(MotorSpec, DefaultsComeFromTheModel) {
+  const MotorSpec s = parse_motor_spec("id=4");
+  EXPECT_EQ(s.model, "AK80-6");
+  EXPECT_EQ(s.drive.node_id, 4u);
+  EXPECT_EQ(s.drive.limits, *mit::model_limits("AK80-6"));
+  EXPECT_EQ(s.motor.torque_limit, 12.0);
+  EXPECT_EQ(s.drive.timeout_ns, 100'000'000);
+  EXPECT_EQ(s.drive.reply_can_id, 0u);
+  EXPECT_EQ(s.drive.reply_format, mit::MitReplyFormat::kLong8);
+  EXPECT_EQ(s.position_rad, 0.0);
+  EXPECT_GT(s.motor.joint_inertia(), 0.0);
+}
+
+TEST(MotorSpec, EveryKeyIsApplied) {
+  const MotorSpec s = parse_motor_spec(
+      "id=0x0A,model=ak80_64,inertia=2e-4,gear=64,load_inertia=0.3,viscous=1.5,coulomb=0.8,"
+      "torque_limit=100,timeout_ms=250,position=-1.25,reply_id=0x7FF,reply_len=6,temperature=-5");
+  EXPECT_EQ(s.drive.node_id, 10u);
+  EXPECT_EQ(s.drive.limits, *mit::model_limits("AK80-64"));
+  EXPECT_DOUBLE_EQ(s.motor.rotor_inertia, 2e-4);
+  EXPECT_DOUBLE_EQ(s.motor.gear_ratio, 64.0);
+  EXPECT_DOUBLE_EQ(s.motor.load_inertia, 0.3);
+  EXPECT_DOUBLE_EQ(s.motor.viscous, 1.5);
+  EXPECT_DOUBLE_EQ(s.motor.coulomb, 0.8);
+  EXPECT_DOUBLE_EQ(s.motor.torque_limit, 100.0);
+  EXPECT_EQ(s.drive.timeout_ns, 250'000'000);
+  EXPECT_DOUBLE_EQ(s.position_rad, -1.25);
+  EXPECT_EQ(s.drive.reply_can_id, 0x7FFu);
+  EXPECT_EQ(s.drive.reply_format, mit::MitReplyFormat::kShort6);
+  EXPECT_EQ(s.drive.temperature_c, -5);
+  EXPECT_EQ(parse_motor_spec("id=1,timeout_ms=0").drive.timeout_ns, 0);
+}
+
+TEST(MotorSpec, ErrorsNameTheKeyTheValueAndWhatIsAccepted) {
+  EXPECT_TRUE(contains(error_of("model=AK80-6"), "id is missing"));
+  const auto bad_id = error_of("id=300");
+  EXPECT_TRUE(contains(bad_id, "id=300")) << bad_id;
+  EXPECT_TRUE(contains(bad_id, "1..255")) << bad_id;
+  const auto bad_model = error_of("id=1,model=AK99");
+  EXPECT_TRUE(contains(bad_model, "model=AK99")) << bad_model;
+  EXPECT_TRUE(contains(bad_model, "AK80-64")) << bad_model;  // lists the known models
+  const auto unknown = error_of("id=1,colour=red");
+  EXPECT_TRUE(contains(unknown, "unknown key 'colour'")) << unknown;
+  EXPECT_TRUE(contains(unknown, "timeout_ms")) << unknown;
+  EXPECT_TRUE(contains(error_of("id=1,viscous=-1"), "viscous=-1"));
+  EXPECT_TRUE(contains(error_of("id=1,viscous=abc"), "viscous=abc"));
+  EXPECT_TRUE(contains(error_of("id=1,inertia=nan"), "inertia=nan"));
+  EXPECT_TRUE(contains(error_of("id=1,reply_len=7"), "6 or 8"));
+  EXPECT_TRUE(contains(error_of("id=1,timeout_ms=-3"), "timeout_ms=-3"));
+  EXPECT_TRUE(contains(error_of("id=1,,model=AK80-6"), "not key=value"));
+  EXPECT_TRUE(contains(error_of("id=1,inertia=0,load_inertia=0"), "inertia"));
+  EXPECT_TRUE(contains(error_of("id=2,reply_id=2048"), "0..0x7FF"));
+}
+
+TEST(StateJson, IsOneParsableLineWithEveryMotor) {
+  servoloop::can::VirtualBusHub hub;
+  servoloop::can::VirtualBus bus{hub};
+  servoloop::sim::SimRunner runner{bus};
+  std::vector<MotorSpec> specs{parse_motor_spec("id=1,position=0.5"), parse_motor_spec("id=2,model=AK10-9")};
+  for (const auto& s : specs) runner.add_drive(s.drive, s.motor, s.position_rad);
+  runner.advance(10'000'000);
+  const std::string line = servoloop::sim::state_json(runner, specs, "exit");
+  EXPECT_EQ(line.find('\n'), std::string::npos);
+  const auto j = nlohmann::json::parse(line);
+  EXPECT_EQ(j.at("event"), "exit");
+  EXPECT_DOUBLE_EQ(j.at("sim_time_s").get<double>(), 0.01);
+  EXPECT_EQ(j.at("runner").at("substeps"), 100);
+  ASSERT_EQ(j.at("motors").size(), 2u);
+  const auto& m0 = j.at("motors")[0];
+  EXPECT_EQ(m0.at("id"), 1);
+  EXPECT_EQ(m0.at("model"), "AK80-6");
+  EXPECT_EQ(m0.at("enabled"), false);
+  EXPECT_EQ(m0.at("timed_out"), false);
+  EXPECT_DOUBLE_EQ(m0.at("position").get<double>(), 0.5);
+  EXPECT_EQ(m0.at("velocity"), 0.0);
+  EXPECT_EQ(m0.at("torque"), 0.0);
+  for (const char* key : {"rx", "tx", "malformed", "commands", "enters", "exits", "zeros", "timeouts"}) {
+    EXPECT_EQ(m0.at("counters").at(key), 0) << key;
+  }
+  EXPECT_EQ(j.at("motors")[1].at("model"), "AK10-9");
+}

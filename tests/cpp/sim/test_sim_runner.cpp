@@ -1,0 +1,230 @@
+// SimRunner in lockstep on a VirtualBus with the real host-side MitDrive on the other endpoint:
+// a closed loop over the protocol, reproducible bit for bit; sub-step bookkeeping; the timeout
+// seen from the host; real-time run() with a stall.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <atomic>
+#include <cmath>
+#include <thread>
+
+#include "alloc_counter.hpp"
+#include "servoloop/can/virtual_bus.hpp"
+#include "servoloop/core/error.hpp"
+#include "servoloop/core/time.hpp"
+#include "servoloop/drivers/mit_drive.hpp"
+#include "servoloop/sim/sim_runner.hpp"
+
+namespace mit = servoloop::drivers::mit;
+using servoloop::can::Frame;
+using servoloop::can::VirtualBus;
+using servoloop::can::VirtualBusHub;
+using servoloop::drivers::FrameResult;
+using servoloop::drivers::JointCommand;
+using servoloop::drivers::MitDrive;
+using servoloop::drivers::MitDriveParams;
+using servoloop::sim::DcMotorParams;
+using servoloop::sim::SimRunner;
+using servoloop::sim::SimRunnerParams;
+using servoloop::sim::SimulatedMitDriveParams;
+
+namespace {
+
+constexpr std::int64_t kPeriodNs = 1'000'000;  // host control period in the lockstep tests
+
+DcMotorParams plant() {
+  DcMotorParams m;
+  m.rotor_inertia = 1e-3;
+  m.load_inertia = 1e-2;
+  m.viscous = 0.05;
+  m.coulomb = 0.05;
+  m.torque_limit = 12.0;
+  return m;
+}
+
+SimulatedMitDriveParams sim_drive(std::uint32_t node) {
+  SimulatedMitDriveParams p;
+  p.node_id = node;
+  p.limits = *mit::model_limits("AK80-6");
+  return p;
+}
+
+MitDriveParams host_drive(std::uint32_t node) {
+  MitDriveParams p;
+  p.node_id = node;
+  p.limits = *mit::model_limits("AK80-6");
+  return p;
+}
+
+/// A host and a simulator on one VirtualBus hub, stepped in lockstep.
+struct Rig {
+  VirtualBusHub hub;
+  VirtualBus host_bus{hub};
+  VirtualBus sim_bus{hub};
+  SimRunner runner{sim_bus};
+  MitDrive host{host_drive(1)};
+  std::array<Frame, 4> tx{};
+  std::array<Frame, 16> rx{};
+
+  Rig() { runner.add_drive(sim_drive(1), plant(), 0.0); }
+
+  void send(std::size_t n) {
+    for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(host_bus.send(tx[i]), servoloop::can::SendStatus::kOk);
+  }
+  std::size_t receive() {
+    std::size_t feedback = 0;
+    const std::size_t n = host_bus.receive(rx);
+    for (std::size_t i = 0; i < n; ++i) feedback += host.handle(rx[i]) == FrameResult::kFeedback ? 1 : 0;
+    return feedback;
+  }
+  /// One control period: host frames out, simulator serves and integrates, replies in.
+  std::size_t cycle(std::size_t frames) {
+    send(frames);
+    runner.step(kPeriodNs);
+    return receive();
+  }
+  /// Run a drive-side PD to target for `periods` cycles.
+  void track(double target, int periods) {
+    for (int k = 0; k < periods; ++k) cycle(host.encode_command(JointCommand{target, 0.0, 30.0, 1.0, 0.0}, tx));
+  }
+};
+
+}  // namespace
+
+TEST(SimRunner, ClosedLoopOverTheProtocolReachesTheTarget) {
+  Rig rig;
+  EXPECT_EQ(rig.cycle(rig.host.encode_enable(rig.tx)), 1u);
+  EXPECT_TRUE(rig.runner.drive(0).enabled());
+  rig.track(1.5, 2000);
+  EXPECT_NEAR(rig.host.state().position_rad, 1.5, 3e-3);  // Coulomb dead band + 1 LSB
+  EXPECT_NEAR(rig.host.state().velocity_rad_s, 0.0, 152.0 / 4095);
+  EXPECT_EQ(rig.host.feedback_count(), 2001u);
+  EXPECT_EQ(rig.host.state().temperature_c, 25.0);
+  EXPECT_EQ(rig.runner.sim_time_ns(), 2001 * kPeriodNs);
+
+  EXPECT_EQ(rig.cycle(rig.host.encode_disable(rig.tx)), 2u);
+  EXPECT_FALSE(rig.runner.drive(0).enabled());
+  EXPECT_EQ(rig.runner.drive(0).counters().exits, 1u);
+  EXPECT_EQ(rig.runner.counters().tx_failed, 0u);
+}
+
+TEST(SimRunner, LockstepRunsAreReproducibleBitForBit) {
+  auto run_once = [] {
+    Rig rig;
+    rig.cycle(rig.host.encode_enable(rig.tx));
+    rig.track(-0.7, 700);
+    return std::array<double, 3>{rig.runner.drive(0).position_rad(), rig.runner.drive(0).velocity_rad_s(),
+                                 rig.host.state().position_rad};
+  };
+  const auto a = run_once();
+  const auto b = run_once();
+  EXPECT_EQ(a, b);
+  EXPECT_NE(a[0], 0.0);
+}
+
+TEST(SimRunner, HostSilenceTripsTheDriveTimeout) {
+  Rig rig;
+  rig.cycle(rig.host.encode_enable(rig.tx));
+  rig.cycle(rig.host.encode_command(JointCommand{0, 0, 0, 0, 2.0}, rig.tx));
+  for (int k = 0; k < 98; ++k) rig.cycle(0);  // 99 ms since the command
+  EXPECT_FALSE(rig.runner.drive(0).timed_out());
+  for (int k = 0; k < 3; ++k) rig.cycle(0);
+  EXPECT_TRUE(rig.runner.drive(0).timed_out());
+  EXPECT_EQ(rig.runner.drive(0).torque_nm(), 0.0);
+  // The host sees it in the next reply: the drive reports (almost) no torque.
+  rig.cycle(rig.host.encode_enable(rig.tx));
+  EXPECT_NEAR(rig.host.state().torque_nm, 0.0, 24.0 / 4095);
+}
+
+TEST(SimRunner, AdvanceCarriesTheSubStepRemainder) {
+  VirtualBusHub hub;
+  VirtualBus bus{hub};
+  SimRunner runner{bus, SimRunnerParams{100'000, 50'000'000, 1'000'000}};
+  runner.add_drive(sim_drive(1), plant());
+  runner.advance(250'000);
+  EXPECT_EQ(runner.counters().substeps, 2u);
+  EXPECT_EQ(runner.sim_time_ns(), 200'000);
+  runner.advance(250'000);
+  EXPECT_EQ(runner.counters().substeps, 5u);
+  EXPECT_EQ(runner.sim_time_ns(), 500'000);
+  runner.advance(-5);
+  EXPECT_EQ(runner.sim_time_ns(), 500'000);
+}
+
+TEST(SimRunner, CountsUnclaimedFramesAndRejectsDuplicateNodes) {
+  Rig rig;
+  EXPECT_THROW(rig.runner.add_drive(sim_drive(1), plant()), servoloop::ConfigError);
+  rig.tx[0] = Frame::classic(0x55, std::array<std::uint8_t, 2>{1, 2});
+  rig.cycle(1);
+  EXPECT_EQ(rig.runner.counters().unclaimed, 1u);
+  EXPECT_EQ(rig.runner.counters().tx_frames, 0u);
+}
+
+TEST(SimRunner, RejectsBadTiming) {
+  VirtualBusHub hub;
+  VirtualBus bus{hub};
+  EXPECT_THROW((SimRunner{bus, SimRunnerParams{0, 1, 1}}), servoloop::ConfigError);
+  EXPECT_THROW((SimRunner{bus, SimRunnerParams{100'000, 50'000, 1}}), servoloop::ConfigError);
+  EXPECT_THROW((SimRunner{bus, SimRunnerParams{100'000, 100'000, 0}}), servoloop::ConfigError);
+}
+
+TEST(SimRunner, ServingAndSteppingDoNotAllocate) {
+  Rig rig;
+  rig.cycle(rig.host.encode_enable(rig.tx));
+  servoloop::test::AllocationGuard guard;
+  rig.track(0.3, 200);
+  EXPECT_EQ(guard.count(), 0u);
+}
+
+namespace {
+
+/// A VirtualBus whose first wait stalls the caller, like a descheduled process.
+class StallingBus final : public servoloop::can::Bus {
+ public:
+  StallingBus(VirtualBusHub& hub, std::int64_t stall_ns) : inner_(hub), stall_ns_(stall_ns) {}
+  servoloop::can::SendStatus send(const Frame& f) noexcept override { return inner_.send(f); }
+  std::size_t receive(std::span<Frame> out) noexcept override { return inner_.receive(out); }
+  bool wait_readable(std::int64_t timeout_ns) noexcept override {
+    if (stall_ns_ > 0) {
+      servoloop::sleep_until_ns(servoloop::monotonic_ns() + stall_ns_);
+      stall_ns_ = 0;
+    } else {
+      servoloop::sleep_until_ns(servoloop::monotonic_ns() + timeout_ns);
+    }
+    return inner_.wait_readable(0);
+  }
+  servoloop::can::BusCounters counters() const noexcept override { return inner_.counters(); }
+  int last_error() const noexcept override { return inner_.last_error(); }
+
+ private:
+  VirtualBus inner_;
+  std::int64_t stall_ns_;
+};
+
+}  // namespace
+
+TEST(SimRunner, RealTimeRunFollowsTheClockAndCapsCatchUpAfterAStall) {
+  VirtualBusHub hub;
+  StallingBus bus{hub, 300'000'000};
+  SimRunner runner{bus, SimRunnerParams{100'000, 50'000'000, 1'000'000}};
+  runner.add_drive(sim_drive(1), plant());
+  std::atomic<bool> stop{false};
+  const std::int64_t t0 = servoloop::monotonic_ns();
+  runner.run(stop, 400'000'000);
+  const std::int64_t wall = servoloop::monotonic_ns() - t0;
+  EXPECT_GE(wall, 400'000'000);
+  EXPECT_GE(runner.counters().stalls, 1u);  // more only if this machine stalls us too
+  EXPECT_GE(runner.counters().dropped_ns, 300'000'000 - 50'000'000 - 1'000'000);
+  // Simulated time = wall time minus what was dropped, within a sub-step and the last poll.
+  EXPECT_LE(runner.sim_time_ns(), wall - runner.counters().dropped_ns);
+  EXPECT_GE(runner.sim_time_ns(), wall - runner.counters().dropped_ns - 200'000'000);
+
+  // A set stop flag returns at once; a wake flag too, and time keeps flowing afterwards.
+  stop = true;
+  const auto before = runner.sim_time_ns();
+  runner.run(stop, -1);
+  std::atomic<bool> wake{true};
+  std::atomic<bool> no_stop{false};
+  runner.run(no_stop, -1, &wake);
+  EXPECT_GE(runner.sim_time_ns(), before);
+}
