@@ -37,7 +37,11 @@ target_link_libraries(servoloop INTERFACE ${SERVOLOOP_AREAS})
 
 # --- daemon assembly (config, control socket, telemetry): apps and bindings ---------------
 servoloop_area(daemon DEPS rt sim drivers control lti dynamics can core)
-target_link_libraries(servoloop_daemon PRIVATE tomlplusplus::tomlplusplus nlohmann_json::nlohmann_json)
+# toml++ header-only: the wheel and the executables then need no libtomlplusplus.so at run time.
+get_target_property(SERVOLOOP_TOML_INCLUDE tomlplusplus::tomlplusplus INTERFACE_INCLUDE_DIRECTORIES)
+target_include_directories(servoloop_daemon SYSTEM PRIVATE ${SERVOLOOP_TOML_INCLUDE})
+target_compile_definitions(servoloop_daemon PRIVATE TOML_HEADER_ONLY=1)
+target_link_libraries(servoloop_daemon PRIVATE nlohmann_json::nlohmann_json)
 
 if(SERVOLOOP_BUILD_APPS)
   add_executable(servoloopd cpp/apps/servoloopd/main.cpp)

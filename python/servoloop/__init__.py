@@ -2,17 +2,25 @@
 
 The compiled core lives in :mod:`servoloop._core`; this package adds the CLI (``servoloop``),
 the daemon client, the demo and thin Python wrappers. Submodules: ``control`` (PID), ``lti``
-(linear systems), ``vcan`` (the virtual-CAN harness), ``client`` (daemon socket client).
+(linear systems), ``trajectory``, ``vcan`` (the virtual-CAN harness), ``client`` (daemon socket
+client). The pure-Python parts (client, vcan) import without the compiled core.
 """
 
 from __future__ import annotations
 
 __all__ = ["__version__", "load_config", "parse_config", "ConfigError", "Error"]
 
-try:
-    from ._core import ConfigError, Error, __version__, load_config, parse_config
-except ImportError as exc:  # pragma: no cover - only when the extension was not built
-    raise ImportError(
-        "servoloop's compiled core (servoloop._core) is missing: install the package with "
-        "`pip install .` from the repository (see README.md)"
-    ) from exc
+_CORE_NAMES = set(__all__)
+
+
+def __getattr__(name: str):
+    if name not in _CORE_NAMES:
+        raise AttributeError(f"module 'servoloop' has no attribute {name!r}")
+    try:
+        from . import _core
+    except ImportError as exc:  # only when the extension was not built
+        raise ImportError(
+            "servoloop's compiled core (servoloop._core) is missing: install the package with "
+            "`pip install .` from the repository (see README.md)"
+        ) from exc
+    return getattr(_core, name)

@@ -1,0 +1,173 @@
+#pragma once
+// Daemon configuration: the TOML file servoloopd reads at start-up, parsed and validated in one
+// pass that reports every problem at once, so a user fixes a file in one round trip instead of
+// one error per restart. docs/config.md is the reference; its key table is generated from the
+// same schema the validator uses (config_reference_markdown()).
+#include <array>
+#include <cstddef>
+#include <cstdint>
+#include <filesystem>
+#include <functional>
+#include <limits>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace servoloop::daemon {
+
+/// Drive protocol of a joint (value of `joints.<name>.protocol`).
+enum class Protocol : std::uint8_t { kMit };
+/// TOML spelling of each Protocol, indexed by its value.
+inline constexpr std::array<std::string_view, 1> kProtocolNames{"mit"};
+
+/// Controller kind of a joint (value of `joints.<name>.controller.type`).
+enum class ControllerType : std::uint8_t { kPid };
+/// TOML spelling of each ControllerType, indexed by its value.
+inline constexpr std::array<std::string_view, 1> kControllerTypeNames{"pid"};
+
+/// Where the PID derivative term comes from.
+enum class DerivativeSource : std::uint8_t {
+  kMeasured,  ///< the drive's velocity feedback (no differentiation)
+  kFiltered,  ///< position differentiated through a first-order filter with time constant tf
+};
+/// TOML spelling of each DerivativeSource, indexed by its value.
+inline constexpr std::array<std::string_view, 2> kDerivativeSourceNames{"measured", "filtered"};
+
+/// How the PID integrator is kept from winding up while the output saturates.
+enum class AntiWindup : std::uint8_t { kNone, kClamp, kBackCalculation };
+/// TOML spelling of each AntiWindup, indexed by its value.
+inline constexpr std::array<std::string_view, 3> kAntiWindupNames{"none", "clamp",
+                                                                  "back_calculation"};
+
+/// TOML spelling of an enum value ("mit", "pid", "measured", "clamp", ...).
+std::string_view to_string(Protocol value) noexcept;
+std::string_view to_string(ControllerType value) noexcept;
+std::string_view to_string(DerivativeSource value) noexcept;
+std::string_view to_string(AntiWindup value) noexcept;
+
+/// `[loop]`: the control thread.
+struct LoopConfig {
+  double rate_hz = 1000.0;             ///< control rate [Hz], 1..20000
+  int priority = 80;                   ///< SCHED_FIFO priority 1..99; 0 = don't ask for real time
+  int cpu = -1;                        ///< CPU the control thread is pinned to; -1 = no pinning
+  bool lock_memory = true;             ///< mlockall() before the loop starts
+  std::uint32_t watchdog_cycles = 50;  ///< consecutive cycles without feedback before a fault
+  std::uint32_t overrun_limit = 0;     ///< consecutive overruns before a fault; 0 = count only
+};
+
+/// Default control socket: $SERVOLOOP_RUNTIME_DIR/servoloopd.sock when that variable is set and
+/// not empty, else /run/servoloop/servoloopd.sock.
+std::filesystem::path default_socket_path();
+
+/// `[socket]`: the control socket clients connect to.
+struct SocketConfig {
+  std::filesystem::path path = default_socket_path();  ///< Unix socket path
+  std::uint32_t mode = 0660;                           ///< permission bits of the socket file
+};
+
+/// `[telemetry]`: recording of one record per (decimated) cycle.
+struct TelemetryConfig {
+  std::filesystem::path csv;          ///< CSV file to write; empty = no CSV
+  std::size_t ring_capacity = 16384;  ///< records buffered loop -> writer (rounded up to 2^n)
+  std::uint32_t decimation = 1;       ///< record every Nth cycle
+};
+
+/// `[buses.<name>]`: one CAN interface.
+struct BusConfig {
+  std::string name;       ///< the table key, referenced by joints.<name>.bus
+  std::string interface;  ///< Linux network interface ("can0", "vcan0")
+  bool fd = false;        ///< CAN FD frames enabled
+};
+
+/// `[joints.<name>.controller]` when type = "pid": a 2-DOF PID producing torque [N m].
+struct PidConfig {
+  double kp = 0.0;  ///< proportional gain [N m/rad]
+  double ki = 0.0;  ///< integral gain [N m/(rad s)]
+  double kd = 0.0;  ///< derivative gain [N m s/rad]
+  double tf = 0.0;  ///< derivative filter time constant [s]; 0 = unfiltered
+  DerivativeSource derivative = DerivativeSource::kMeasured;  ///< source of the D term
+  AntiWindup anti_windup = AntiWindup::kClamp;                ///< integrator protection
+  double tt = 0.0;  ///< back-calculation tracking time [s]; 0 = automatic
+  double integral_limit = std::numeric_limits<double>::infinity();  ///< bound on |I| [N m]
+  double b = 1.0;   ///< setpoint weight of the P term
+  double c = 0.0;   ///< setpoint weight of the D term
+};
+
+/// `[joints.<name>.controller]`.
+struct ControllerConfig {
+  ControllerType type = ControllerType::kPid;  ///< which controller runs the joint
+  PidConfig pid;                               ///< gains when type == kPid
+};
+
+/// `[joints.<name>]`: one actuated joint, one drive.
+struct JointConfig {
+  std::string name;                   ///< the table key
+  std::string bus;                    ///< name of the BusConfig the drive is on
+  Protocol protocol = Protocol::kMit; ///< drive protocol
+  std::uint32_t node_id = 0;          ///< node id on the bus (1..127 for mit), unique per bus
+  std::string model;                  ///< drive model as written ("AK80-6"); checked by the codec
+  double position_min_rad = -12.5;    ///< lower position limit [rad]
+  double position_max_rad = 12.5;     ///< upper position limit [rad]
+  double velocity_limit_rad_s = 50.0; ///< |velocity| limit [rad/s]
+  double torque_limit_nm = 0.0;       ///< |torque| limit [N m] (required in the file)
+  std::optional<double> initial_setpoint_rad;  ///< [rad]; none = hold the position at enable
+  ControllerConfig controller;                 ///< the joint's controller
+};
+
+/// A whole, validated configuration.
+struct Config {
+  std::filesystem::path source_path;  ///< file it came from, or the source name of the text
+  LoopConfig loop;
+  SocketConfig socket;
+  TelemetryConfig telemetry;
+  std::vector<BusConfig> buses;       ///< in file order
+  std::vector<JointConfig> joints;    ///< in file order; the position is the joint index
+  /// Legal but suspicious settings ("FILE:LINE:COL: key.path: message"), for the daemon to log.
+  std::vector<std::string> warnings;
+
+  /// The joint called `name`, or nullptr.
+  const JointConfig* find_joint(std::string_view name) const noexcept;
+  /// The bus called `name`, or nullptr.
+  const BusConfig* find_bus(std::string_view name) const noexcept;
+};
+
+/// Model names a protocol's codec knows; an empty list accepts any model.
+using ModelCatalog = std::function<std::vector<std::string>(Protocol)>;
+
+/// Optional knobs of parse_config / load_config_file.
+struct ParseOptions {
+  /// When set, `model` must be one of the names it returns for the joint's protocol.
+  ModelCatalog known_models;
+  /// Relative socket/CSV paths are resolved against this directory; empty = keep them as written.
+  std::filesystem::path base_dir;
+};
+
+/// Parses and validates TOML text; throws servoloop::ConfigError listing every problem, one per
+/// line ("N errors in SOURCE" first, then "SOURCE:LINE:COL: key.path: message").
+Config parse_config(std::string_view toml_text, std::string_view source_name = "<string>",
+                    const ParseOptions& options = {});
+
+/// Reads and validates a file; relative paths in it are relative to its directory (unless
+/// options.base_dir says otherwise). A missing or unreadable file is a ConfigError naming it.
+Config load_config_file(const std::filesystem::path& path, const ParseOptions& options = {});
+
+/// The configuration as JSON with every default filled in; keys mirror the TOML schema, buses and
+/// joints are objects in file order, an unbounded integral_limit is null. indent < 0: one line.
+std::string to_json(const Config& config, int indent = 2);
+
+/// One documented key of the schema.
+struct ConfigKeyInfo {
+  std::string path;           ///< "loop.rate_hz", "joints.<name>.controller.kp"
+  std::string accepted;       ///< what the validator accepts, as its messages say it
+  std::string default_value;  ///< TOML spelling of the default, or "required"
+  std::string doc;            ///< meaning and unit
+};
+
+/// Every key the validator knows, in document order (tables included, e.g. "loop").
+std::vector<ConfigKeyInfo> config_schema();
+
+/// The Markdown reference tables of docs/config.md, generated from config_schema().
+std::string config_reference_markdown();
+
+}  // namespace servoloop::daemon

@@ -1,0 +1,74 @@
+// Config -> JSON: the normalized document, keys mirroring the TOML schema, every default filled.
+#include <array>
+#include <nlohmann/json.hpp>
+
+#include "servoloop/daemon/config.hpp"
+
+namespace servoloop::daemon {
+namespace {
+
+using Json = nlohmann::ordered_json;  // schema order, and joints in index order
+
+std::string octal_mode(std::uint32_t mode) {
+  constexpr int kDigits = 4;
+  std::array<char, kDigits> digits{};
+  for (int i = kDigits - 1; i >= 0; --i, mode >>= 3) digits[static_cast<std::size_t>(i)] = static_cast<char>('0' + (mode & 07));
+  return std::string(digits.begin(), digits.end());
+}
+
+Json pid_json(const ControllerConfig& c) {
+  const PidConfig& p = c.pid;
+  return {{"type", to_string(c.type)},
+          {"kp", p.kp},
+          {"ki", p.ki},
+          {"kd", p.kd},
+          {"tf", p.tf},
+          {"derivative", to_string(p.derivative)},
+          {"anti_windup", to_string(p.anti_windup)},
+          {"tt", p.tt},
+          {"integral_limit", p.integral_limit},  // inf is written as null: JSON has no infinity
+          {"b", p.b},
+          {"c", p.c}};
+}
+
+Json joint_json(const JointConfig& j) {
+  return {{"bus", j.bus},
+          {"protocol", to_string(j.protocol)},
+          {"node_id", j.node_id},
+          {"model", j.model},
+          {"position_limits", {j.position_min_rad, j.position_max_rad}},
+          {"velocity_limit", j.velocity_limit_rad_s},
+          {"torque_limit", j.torque_limit_nm},
+          {"initial_setpoint", j.initial_setpoint_rad ? Json(*j.initial_setpoint_rad) : Json("hold")},
+          {"controller", pid_json(j.controller)}};
+}
+
+Json config_json(const Config& c) {
+  Json buses = Json::object();
+  for (const BusConfig& b : c.buses) buses[b.name] = {{"interface", b.interface}, {"fd", b.fd}};
+  Json joints = Json::object();
+  for (const JointConfig& j : c.joints) joints[j.name] = joint_json(j);
+  return {{"loop",
+           {{"rate_hz", c.loop.rate_hz},
+            {"priority", c.loop.priority},
+            {"cpu", c.loop.cpu},
+            {"lock_memory", c.loop.lock_memory},
+            {"watchdog_cycles", c.loop.watchdog_cycles},
+            {"overrun_limit", c.loop.overrun_limit}}},
+          {"socket", {{"path", c.socket.path.string()}, {"mode", octal_mode(c.socket.mode)}}},
+          {"telemetry",
+           {{"csv", c.telemetry.csv.empty() ? Json(nullptr) : Json(c.telemetry.csv.string())},
+            {"ring_capacity", c.telemetry.ring_capacity},
+            {"decimation", c.telemetry.decimation}}},
+          {"buses", buses},
+          {"joints", joints}};
+}
+
+}  // namespace
+
+std::string to_json(const Config& config, int indent) {
+  // Paths may hold bytes that are not UTF-8; replace them rather than throw.
+  return config_json(config).dump(indent, ' ', false, Json::error_handler_t::replace);
+}
+
+}  // namespace servoloop::daemon

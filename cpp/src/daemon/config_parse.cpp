@@ -1,0 +1,324 @@
+// TOML -> Config: every key checked against the schema in config_schema.cpp, every problem
+// collected (position, key path, what was found, what is accepted) and thrown once at the end.
+#include <algorithm>
+#include <cerrno>
+#include <charconv>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <utility>
+
+#include "daemon/config_reader.hpp"
+#include "servoloop/core/error.hpp"
+#include "servoloop/daemon/config.hpp"
+#include "servoloop/rt/telemetry.hpp"
+
+namespace servoloop::daemon {
+namespace detail {
+namespace {
+
+constexpr std::size_t kMaxSocketPath = 107;  // sizeof(sockaddr_un::sun_path) - 1 (the NUL)
+constexpr std::uint32_t kMaxMode = 0777;
+
+// --- sections --------------------------------------------------------------------------------
+
+LoopConfig read_loop(const TableReader& r) {
+  LoopConfig c;
+  r.read("rate_hz", c.rate_hz);
+  r.read("priority", c.priority);
+  r.read("cpu", c.cpu);
+  r.read("lock_memory", c.lock_memory);
+  r.read("watchdog_cycles", c.watchdog_cycles);
+  r.read("overrun_limit", c.overrun_limit);
+  return c;
+}
+
+std::optional<std::uint32_t> parse_mode(std::string_view text) {
+  constexpr std::size_t kMinDigits = 3;
+  constexpr std::size_t kMaxDigits = 4;
+  if (text.size() < kMinDigits || text.size() > kMaxDigits) return std::nullopt;
+  std::uint32_t mode = 0;
+  const auto [end, ec] = std::from_chars(text.data(), text.data() + text.size(), mode, 8);
+  if (ec != std::errc() || end != text.data() + text.size() || mode > kMaxMode) return std::nullopt;
+  return mode;
+}
+
+void read_mode(const TableReader& r, std::uint32_t& out) {
+  const toml::node* node = r.find("mode");
+  if (node == nullptr) return;
+  const auto* s = node->as_string();
+  const std::optional<std::uint32_t> mode = s != nullptr ? parse_mode(s->get()) : std::nullopt;
+  if (mode) {
+    out = *mode;
+  } else {
+    // A bare 660 is a decimal integer in TOML (01224 octal): a silent wrong mode, so say so.
+    r.reject("mode", *node, node->is_integer() ? "write the mode as a quoted octal string" : "");
+  }
+}
+
+// Empty when a socket can bind to `path`, else what is wrong with it.
+std::string socket_path_problem(const std::filesystem::path& path) {
+  const std::size_t length = path.native().size();
+  if (length <= kMaxSocketPath) return {};
+  return std::to_string(length) + " bytes: " + quote(path.native());
+}
+
+SocketConfig read_socket(Context& ctx, const toml::table* table) {
+  SocketConfig c;
+  std::string path;
+  if (table != nullptr) {
+    const TableReader r(ctx, *table, "socket", table_spec("socket"));
+    if (r.read("path", path)) {
+      c.path = ctx.resolve(path);
+      const std::string problem = socket_path_problem(c.path);
+      if (!problem.empty()) r.reject("path", *r.find("path"), problem);
+    }
+    read_mode(r, c.mode);
+  }
+  const std::string problem = socket_path_problem(c.path);
+  if (path.empty() && !problem.empty()) {
+    ctx.diag.error({}, "socket.path", "the default socket path is too long (" + problem +
+                                          "); set socket.path or a shorter $SERVOLOOP_RUNTIME_DIR");
+  }
+  return c;
+}
+
+TelemetryConfig read_telemetry(const TableReader& r) {
+  TelemetryConfig c;
+  std::string csv;
+  if (r.read("csv", csv)) c.csv = r.ctx().resolve(csv);
+  r.read("ring_capacity", c.ring_capacity);
+  r.read("decimation", c.decimation);
+  return c;
+}
+
+BusConfig read_bus(std::string name, const TableReader& r) {
+  BusConfig b;
+  b.name = std::move(name);
+  if (r.read("interface", b.interface)) {
+    // Two Bus objects on one interface would each see every frame and answer twice.
+    const auto [it, fresh] = r.ctx().interface_owner.emplace(b.interface, b.name);
+    if (!fresh) r.reject("interface", *r.find("interface"), "already used by bus " + quote(it->second));
+  }
+  r.read("fd", b.fd);
+  return b;
+}
+
+void read_bus_ref(const TableReader& r, JointConfig& j) {
+  if (!r.read("bus", j.bus)) return;
+  Context& ctx = r.ctx();
+  if (std::find(ctx.bus_names.begin(), ctx.bus_names.end(), j.bus) != ctx.bus_names.end()) {
+    ctx.used_buses.insert(j.bus);
+    return;
+  }
+  std::string note;
+  if (ctx.bus_names.empty()) {
+    note = "no bus is defined: add a [buses.<name>] table";
+  } else {
+    const std::vector<std::string_view> names(ctx.bus_names.begin(), ctx.bus_names.end());
+    note = join_notes({did_you_mean(j.bus, names), "defined buses: " + join_list(names, false)});
+  }
+  r.reject("bus", *r.find("bus"), note);
+  j.bus.clear();
+}
+
+void read_node_id(const TableReader& r, JointConfig& j) {
+  if (!r.read("node_id", j.node_id) || j.bus.empty()) return;
+  const toml::node& node = *r.find("node_id");
+  const auto [it, fresh] = r.ctx().node_uses.try_emplace({j.bus, j.node_id}, NodeUse{j.name, node.source()});
+  if (fresh) return;
+  const NodeUse& first = it->second;
+  r.reject("node_id", node,
+           "already used on bus " + quote(j.bus) + " by joint " + quote(first.joint) + " (line " +
+               std::to_string(first.at.begin.line) + ")");
+}
+
+void read_model(const TableReader& r, JointConfig& j, bool protocol_ok) {
+  if (!r.read("model", j.model) || !protocol_ok || !r.ctx().options.known_models) return;
+  const std::vector<std::string> known = r.ctx().options.known_models(j.protocol);
+  if (known.empty() || std::find(known.begin(), known.end(), j.model) != known.end()) return;
+  const std::vector<std::string_view> names(known.begin(), known.end());
+  r.reject("model", *r.find("model"),
+           join_notes({"unknown model for protocol " + std::string(to_string(j.protocol)),
+                       did_you_mean(j.model, names), "known models: " + join_list(names, false)}));
+}
+
+bool read_position_limits(const TableReader& r, JointConfig& j) {
+  const toml::node* node = r.find("position_limits");
+  if (node == nullptr) return true;
+  const auto* array = node->as_array();
+  if (array != nullptr && array->size() == 2) {
+    const std::optional<double> lo = as_number(*array->get(0));
+    const std::optional<double> hi = as_number(*array->get(1));
+    if (lo && hi && std::isfinite(*lo) && std::isfinite(*hi) && *lo < *hi) {
+      j.position_min_rad = *lo;
+      j.position_max_rad = *hi;
+      return true;
+    }
+  }
+  r.reject("position_limits", *node);
+  return false;
+}
+
+void read_initial_setpoint(const TableReader& r, JointConfig& j, bool limits_ok) {
+  const toml::node* node = r.find("initial_setpoint");
+  if (node == nullptr) return;
+  constexpr std::string_view kHold = "hold";
+  if (const auto* s = node->as_string(); s != nullptr && s->get() == kHold) return;
+  const std::optional<double> value = as_number(*node);
+  if (value && std::isfinite(*value)) {
+    if (!limits_ok || (*value >= j.position_min_rad && *value <= j.position_max_rad)) {
+      j.initial_setpoint_rad = *value;
+      return;
+    }
+    r.reject("initial_setpoint", *node,
+             "position_limits are [" + format_float(j.position_min_rad) + ", " +
+                 format_float(j.position_max_rad) + "]");
+    return;
+  }
+  const auto* s = node->as_string();
+  const std::array<std::string_view, 1> hold{kHold};
+  r.reject("initial_setpoint", *node, s != nullptr ? did_you_mean(s->get(), hold) : "");
+}
+
+void warn_about_pid(const TableReader& r, const PidConfig& p) {
+  if (p.tt > 0.0 && p.anti_windup != AntiWindup::kBackCalculation) {
+    r.warn("tt", "has no effect unless anti_windup = \"back_calculation\"");
+  }
+  if (p.derivative == DerivativeSource::kFiltered && p.tf == 0.0 && p.kd > 0.0) {
+    r.warn("derivative", "position is differentiated without a filter (tf = 0): kd amplifies "
+                         "encoder noise by kd * rate_hz");
+  }
+}
+
+ControllerConfig read_controller(const TableReader& r) {
+  ControllerConfig c;
+  r.read_choice("type", c.type);
+  PidConfig& p = c.pid;  // the only type so far: its keys are the table's keys
+  r.read("kp", p.kp);
+  r.read("ki", p.ki);
+  r.read("kd", p.kd);
+  r.read("tf", p.tf);
+  r.read_choice("derivative", p.derivative);
+  r.read_choice("anti_windup", p.anti_windup);
+  r.read("tt", p.tt);
+  r.read("integral_limit", p.integral_limit);
+  r.read("b", p.b);
+  r.read("c", p.c);
+  warn_about_pid(r, p);
+  return c;
+}
+
+JointConfig read_joint(std::string name, const TableReader& r) {
+  JointConfig j;
+  j.name = std::move(name);
+  read_bus_ref(r, j);
+  const bool protocol_ok = r.read_choice("protocol", j.protocol);
+  read_node_id(r, j);
+  read_model(r, j, protocol_ok);
+  const bool limits_ok = read_position_limits(r, j);
+  r.read("velocity_limit", j.velocity_limit_rad_s);
+  r.read("torque_limit", j.torque_limit_nm);
+  read_initial_setpoint(r, j, limits_ok);
+  if (const toml::table* t = r.read_table("controller")) {
+    j.controller = read_controller(TableReader(r.ctx(), *t, r.key_path("controller"),
+                                               table_spec("joints.<name>.controller")));
+  }
+  return j;
+}
+
+void read_buses(const TableReader& root, Config& config) {
+  Context& ctx = root.ctx();
+  // Every name counts as defined, so a broken bus table does not also break its joints.
+  if (const toml::node* buses = root.find("buses"); buses != nullptr && buses->is_table()) {
+    for (auto&& [name, node] : *buses->as_table()) ctx.bus_names.emplace_back(name.str());
+  }
+  root.for_each_named("buses", table_spec("buses.<name>"),
+                      [&](std::string name, const Region& at, const TableReader& r) {
+                        ctx.bus_at.emplace(name, at);
+                        config.buses.push_back(read_bus(std::move(name), r));
+                      });
+}
+
+void read_joints(const TableReader& root, Config& config) {
+  Context& ctx = root.ctx();
+  Region overflow_at{};
+  root.for_each_named("joints", table_spec("joints.<name>"),
+                      [&](std::string name, const Region& at, const TableReader& r) {
+                        if (config.joints.size() == rt::kMaxTelemetryJoints) overflow_at = at;
+                        config.joints.push_back(read_joint(std::move(name), r));
+                      });
+  if (config.joints.size() > rt::kMaxTelemetryJoints) {
+    ctx.diag.error(overflow_at, "joints",
+                   "expected at most " + std::to_string(rt::kMaxTelemetryJoints) +
+                       " joints (the telemetry record's capacity), found " +
+                       std::to_string(config.joints.size()));
+  }
+  if (config.joints.empty()) {
+    const toml::node* joints = root.find("joints", false);
+    if (joints == nullptr || (joints->is_table() && joints->as_table()->empty())) {
+      ctx.diag.error(joints != nullptr ? joints->source() : root.where(), "joints",
+                     "expected at least one [joints.<name>] table, found none");
+    }
+  }
+  for (const BusConfig& bus : config.buses) {
+    if (!ctx.used_buses.contains(bus.name)) {
+      ctx.diag.warning(ctx.bus_at.at(bus.name), join_path("buses", bus.name), "no joint uses this bus");
+    }
+  }
+}
+
+Config read_document(Context& ctx, const toml::table& root_table) {
+  const TableReader root(ctx, root_table, "", table_spec(""));
+  Config config;
+  if (const toml::table* t = root.read_table("loop")) {
+    config.loop = read_loop(TableReader(ctx, *t, "loop", table_spec("loop")));
+  }
+  config.socket = read_socket(ctx, root.read_table("socket"));
+  if (const toml::table* t = root.read_table("telemetry")) {
+    config.telemetry = read_telemetry(TableReader(ctx, *t, "telemetry", table_spec("telemetry")));
+  }
+  read_buses(root, config);
+  read_joints(root, config);
+  return config;
+}
+
+}  // namespace
+}  // namespace detail
+
+Config parse_config(std::string_view toml_text, std::string_view source_name, const ParseOptions& options) {
+  detail::Diagnostics diag{std::string(source_name)};
+  toml::table root;
+  try {
+    root = toml::parse(toml_text, source_name);
+  } catch (const toml::parse_error& e) {
+    diag.error(e.source(), "", "TOML syntax error: " + std::string(e.description()));
+    diag.throw_if_errors();
+  }
+  detail::Context ctx{diag, options, {}, {}, {}, {}, {}};
+  Config config = detail::read_document(ctx, root);
+  diag.throw_if_errors();
+  config.source_path = std::filesystem::path(source_name);
+  config.warnings = diag.warnings();
+  return config;
+}
+
+Config load_config_file(const std::filesystem::path& path, const ParseOptions& options) {
+  std::error_code ec;
+  if (std::filesystem::is_directory(path, ec)) {
+    throw ConfigError(path.string() + ": cannot read config file: is a directory");
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    throw ConfigError(path.string() + ": cannot read config file: " + std::strerror(errno));
+  }
+  std::ostringstream text;
+  text << in.rdbuf();
+  if (in.bad()) throw ConfigError(path.string() + ": cannot read config file: read error");
+  ParseOptions resolved = options;
+  if (resolved.base_dir.empty()) resolved.base_dir = std::filesystem::absolute(path).parent_path();
+  return parse_config(text.str(), path.string(), resolved);
+}
+
+}  // namespace servoloop::daemon

@@ -1,0 +1,247 @@
+#include "daemon/config_schema.hpp"
+
+#include <algorithm>
+#include <array>
+#include <cctype>
+#include <cmath>
+#include <stdexcept>
+
+#include "daemon/config_text.hpp"
+#include "servoloop/daemon/config.hpp"
+
+namespace servoloop::daemon::detail {
+namespace {
+
+// --- string acceptors ----------------------------------------------------------------------
+
+bool non_empty(std::string_view text) { return !text.empty(); }
+
+bool is_name_char(char c) {
+  return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '_' || c == '-';
+}
+
+// Bus and joint names end up in CSV headers, socket commands and log lines: keep them plain.
+bool plain_name(std::string_view text) {
+  constexpr std::size_t kMaxName = 64;
+  return !text.empty() && text.size() <= kMaxName && std::all_of(text.begin(), text.end(), is_name_char);
+}
+
+// What Linux dev_valid_name() accepts, restricted to characters that need no quoting anywhere.
+bool interface_name(std::string_view text) {
+  constexpr std::size_t kMaxInterface = 15;  // IFNAMSIZ - 1
+  if (text.empty() || text.size() > kMaxInterface || text == "." || text == "..") return false;
+  return std::all_of(text.begin(), text.end(), [](char c) { return is_name_char(c) || c == '.'; });
+}
+
+bool path_text(std::string_view text) {
+  return !text.empty() && text.find('\0') == std::string_view::npos;
+}
+
+bool printable(std::string_view text) {
+  return !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
+    return std::isprint(static_cast<unsigned char>(c)) != 0;
+  });
+}
+
+// --- rule builders: read like the reference table ---------------------------------------
+
+constexpr Rule table() { return {.kind = Kind::kTable}; }
+constexpr Rule named_tables() {
+  return {.kind = Kind::kNamedTables,
+          .form = "names of 1..64 characters of [A-Za-z0-9_-]",
+          .accepts = plain_name};
+}
+constexpr Rule boolean() { return {.kind = Kind::kBool}; }
+constexpr Rule integer_in(double lo, double hi, std::string_view form = {}) {
+  return {.kind = Kind::kInteger, .min = lo, .max = hi, .form = form};
+}
+constexpr Rule number_in(double lo, double hi, std::string_view unit) {
+  return {.kind = Kind::kNumber, .min = lo, .max = hi, .unit = unit};
+}
+constexpr Rule number_at_least(double lo, std::string_view unit) {
+  return {.kind = Kind::kNumber, .min = lo, .max = kInf, .max_exclusive = true, .unit = unit};
+}
+constexpr Rule number_above(double lo, std::string_view unit) {
+  return {.kind = Kind::kNumber, .min = lo, .max = kInf, .min_exclusive = true,
+          .max_exclusive = true, .unit = unit};
+}
+constexpr Rule number_above_or_inf(double lo, std::string_view unit) {
+  return {.kind = Kind::kNumber, .min = lo, .max = kInf, .min_exclusive = true, .unit = unit};
+}
+constexpr Rule finite_number() {
+  return {.kind = Kind::kNumber, .min = -kInf, .max = kInf, .min_exclusive = true,
+          .max_exclusive = true};
+}
+constexpr Rule string_of(bool (*accepts)(std::string_view), std::string_view form) {
+  return {.kind = Kind::kString, .form = form, .accepts = accepts};
+}
+constexpr Rule choice(std::span<const std::string_view> names) {
+  return {.kind = Kind::kChoice, .choices = names};
+}
+
+// --- the schema ------------------------------------------------------------------------------
+
+constexpr std::array kRootKeys{
+    KeySpec{"loop", table(), false, "the control thread"},
+    KeySpec{"socket", table(), false, "the control socket"},
+    KeySpec{"telemetry", table(), false, "recording of per-cycle records"},
+    KeySpec{"buses", named_tables(), false, "CAN interfaces, one table per bus; the key is its name"},
+    KeySpec{"joints", named_tables(), true,
+            "joints, one table per joint; the key is its name, file order is the joint index"},
+};
+
+constexpr std::array kLoopKeys{
+    KeySpec{"rate_hz", number_in(1, 20000, "[Hz]"), false, "control rate; the period is 1/rate_hz"},
+    KeySpec{"priority", integer_in(0, 99), false,
+            "SCHED_FIFO priority of the control thread; 0 = don't ask for real-time scheduling"},
+    KeySpec{"cpu", integer_in(-1, 1023), false, "CPU the control thread is pinned to; -1 = no pinning"},
+    KeySpec{"lock_memory", boolean(), false,
+            "mlockall() before starting, so page faults cannot stall the loop"},
+    KeySpec{"watchdog_cycles", integer_in(1, 100000), false,
+            "a joint whose feedback is missing this many consecutive cycles faults the loop"},
+    KeySpec{"overrun_limit", integer_in(0, 1000000), false,
+            "0 = only count overruns; N > 0 = fault after N consecutive overruns"},
+};
+
+constexpr std::array kSocketKeys{
+    KeySpec{"path", string_of(path_text, "a path of at most 107 bytes (sockaddr_un)"), false,
+            "Unix socket clients connect to; relative to the config file's directory",
+            "\"/run/servoloop/servoloopd.sock\", or \"$SERVOLOOP_RUNTIME_DIR/servoloopd.sock\" "
+            "when that variable is set"},
+    KeySpec{"mode", {.kind = Kind::kOctalMode}, false, "permission bits of the socket file"},
+};
+
+constexpr std::array kTelemetryKeys{
+    KeySpec{"csv", string_of(path_text, "a file path"), false,
+            "CSV file of telemetry records; relative to the config file's directory",
+            "none (no CSV)"},
+    KeySpec{"ring_capacity", integer_in(16, 1048576), false,
+            "records buffered between the loop and the writer (rounded up to a power of two)"},
+    KeySpec{"decimation", integer_in(1, 1000000), false, "record every Nth cycle"},
+};
+
+constexpr std::array kBusKeys{
+    KeySpec{"interface",
+            string_of(interface_name, "a Linux interface name of 1..15 characters of [A-Za-z0-9_.-], "
+                                      "used by one bus only"),
+            true, "network interface of the bus (can0, vcan0)"},
+    KeySpec{"fd", boolean(), false, "CAN FD frames enabled"},
+};
+
+constexpr std::array kJointKeys{
+    KeySpec{"bus", string_of(non_empty, "the name of a [buses.<name>] table"), true,
+            "bus the joint's drive is on"},
+    KeySpec{"protocol", choice(kProtocolNames), true, "drive protocol"},
+    KeySpec{"node_id", integer_in(1, 127, "unique per bus"), true, "node id of the drive (mit: 1..127)"},
+    KeySpec{"model", string_of(printable, "a drive model name such as \"AK80-6\""), true,
+            "drive model; the protocol's codec knows the valid names"},
+    KeySpec{"position_limits", {.kind = Kind::kNumberPair, .unit = "[rad]"}, false,
+            "allowed joint positions [min, max]"},
+    KeySpec{"velocity_limit", number_above(0, "[rad/s]"), false, "bound on |velocity|"},
+    KeySpec{"torque_limit", number_above(0, "[N m]"), true, "bound on |torque| commanded"},
+    KeySpec{"initial_setpoint", {.kind = Kind::kHoldOrNumber, .unit = "[rad]", .form = "within position_limits"},
+            false, "setpoint at enable: \"hold\" = the position measured at enable"},
+    KeySpec{"controller", table(), true, "the joint's controller"},
+};
+
+constexpr std::array kControllerKeys{
+    KeySpec{"type", choice(kControllerTypeNames), true, "controller kind"},
+    KeySpec{"kp", number_at_least(0, "[N m/rad]"), true, "proportional gain"},
+    KeySpec{"ki", number_at_least(0, "[N m/(rad s)]"), false, "integral gain"},
+    KeySpec{"kd", number_at_least(0, "[N m s/rad]"), false, "derivative gain"},
+    KeySpec{"tf", number_at_least(0, "[s]"), false, "derivative filter time constant; 0 = unfiltered"},
+    KeySpec{"derivative", choice(kDerivativeSourceNames), false,
+            "\"measured\" = the drive's velocity (no differentiation); "
+            "\"filtered\" = position differentiated through tf"},
+    KeySpec{"anti_windup", choice(kAntiWindupNames), false, "integrator protection while saturated"},
+    KeySpec{"tt", number_at_least(0, "[s]"), false,
+            "tracking time of back_calculation; 0 = automatic"},
+    KeySpec{"integral_limit", number_above_or_inf(0, "[N m]"), false, "bound on |I|"},
+    KeySpec{"b", finite_number(), false, "setpoint weight of the P term"},
+    KeySpec{"c", finite_number(), false, "setpoint weight of the D term"},
+};
+
+constexpr std::array kTables{
+    TableSpec{"", "The top level holds only these tables.", kRootKeys},
+    TableSpec{"loop", "The control thread. Every key is optional.", kLoopKeys},
+    TableSpec{"socket", "The control socket of servoloopd. Every key is optional.", kSocketKeys},
+    TableSpec{"telemetry", "Per-cycle records. Every key is optional.", kTelemetryKeys},
+    TableSpec{"buses.<name>", "One table per CAN bus; joints refer to it by <name>.", kBusKeys},
+    TableSpec{"joints.<name>", "One table per joint, in joint-index order.", kJointKeys},
+    TableSpec{"joints.<name>.controller", "The joint's controller; with type = \"pid\" a 2-DOF PID.",
+              kControllerKeys},
+};
+
+std::string bound_text(std::string_view op, double value) {
+  return std::string(op) + " " + format_number(value);
+}
+
+std::string describe_number(const Rule& rule, std::string_view noun) {
+  const bool has_min = std::isfinite(rule.min);
+  const bool has_max = std::isfinite(rule.max);
+  const std::string article = noun.front() == 'i' ? "an " : "a ";
+  if (!has_min && !has_max) return "a finite " + std::string(noun);
+  std::string out = article + std::string(noun);
+  if (has_min && has_max && !rule.min_exclusive && !rule.max_exclusive) {
+    return out + " in " + format_number(rule.min) + " .. " + format_number(rule.max);
+  }
+  if (has_min) out.append(" ").append(bound_text(rule.min_exclusive ? ">" : ">=", rule.min));
+  if (has_max) {
+    out.append(has_min ? " and " : " ").append(bound_text(rule.max_exclusive ? "<" : "<=", rule.max));
+  }
+  if (rule.max == kInf && !rule.max_exclusive) out += " (inf = unbounded)";
+  return out;
+}
+
+std::string describe_kind(const Rule& rule) {
+  switch (rule.kind) {
+    case Kind::kTable: return "a table";
+    case Kind::kNamedTables: return "a table of tables";
+    case Kind::kBool: return "true or false";
+    case Kind::kInteger: return describe_number(rule, "integer");
+    case Kind::kNumber: return describe_number(rule, "number");
+    case Kind::kString: return "a string";
+    case Kind::kChoice: return "one of " + join_list(rule.choices, true);
+    case Kind::kOctalMode: return "an octal string of 3 or 4 digits such as \"0660\", at most \"0777\"";
+    case Kind::kNumberPair: return "[min, max]: two finite numbers with min < max";
+    case Kind::kHoldOrNumber: return "\"hold\" or a number";
+  }
+  return "?";
+}
+
+}  // namespace
+
+std::span<const TableSpec> schema_tables() { return kTables; }
+
+const TableSpec& table_spec(std::string_view path) {
+  for (const TableSpec& t : kTables) {
+    if (t.path == path) return t;
+  }
+  throw std::logic_error("config schema has no table " + std::string(path));
+}
+
+const KeySpec& key_spec(const TableSpec& table, std::string_view name) {
+  for (const KeySpec& k : table.keys) {
+    if (k.name == name) return k;
+  }
+  throw std::logic_error("config schema has no key " + join_path(table.path, name));
+}
+
+std::string describe(const Rule& rule) {
+  std::string out = describe_kind(rule);
+  if (!rule.form.empty()) {
+    const bool is_text = rule.kind == Kind::kString || rule.kind == Kind::kNamedTables;
+    out.append(is_text ? ": " : ", ").append(rule.form);
+  }
+  if (!rule.unit.empty()) out.append(" ").append(rule.unit);
+  return out;
+}
+
+bool in_bounds(const Rule& rule, double value) {
+  if (std::isnan(value)) return false;
+  const bool above = rule.min_exclusive ? value > rule.min : value >= rule.min;
+  const bool below = rule.max_exclusive ? value < rule.max : value <= rule.max;
+  return above && below;
+}
+
+}  // namespace servoloop::daemon::detail
