@@ -5,6 +5,7 @@ project(servoloop VERSION 0.1.0 LANGUAGES CXX
 option(SERVOLOOP_BUILD_TESTS "Build the C++ unit tests (GoogleTest, ctest)" ON)
 option(SERVOLOOP_BUILD_PYTHON "Build the Python extension servoloop._core" OFF)
 option(SERVOLOOP_BUILD_APPS "Build servoloopd and servoloop-sim" ON)
+option(SERVOLOOP_BUILD_BENCH "Build the benchmarks in tools/bench" OFF)
 option(SERVOLOOP_WERROR "Treat compiler warnings as errors (CI)" OFF)
 set(SERVOLOOP_SANITIZE "" CACHE STRING "Sanitizers: '', 'address,undefined' or 'thread'")
 
@@ -54,6 +55,10 @@ endif()
 
 if(SERVOLOOP_BUILD_PYTHON)
   add_subdirectory(bindings)
+endif()
+
+if(SERVOLOOP_BUILD_BENCH)
+  add_subdirectory(tools/bench)
 endif()
 
 if(SERVOLOOP_BUILD_TESTS)
