@@ -12,6 +12,7 @@ import csv
 import json
 import math
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -77,20 +78,28 @@ def tool_path(name: str) -> str:
     return found
 
 
-def _wait_for_line(proc: subprocess.Popen, needle: str, timeout: float) -> None:
+def wait_for_output(proc: subprocess.Popen, needle: str, timeout: float) -> str:
+    """Read proc's stdout until needle appears; return what was read. The process keeps running.
+
+    Reads the pipe's file descriptor directly with select(), so a silent process cannot block
+    the caller past the timeout.
+    """
+    fd = proc.stdout.fileno()
     deadline = time.monotonic() + timeout
-    os.set_blocking(proc.stdout.fileno(), False)
-    buf = ""
+    seen = b""
     while time.monotonic() < deadline:
-        chunk = proc.stdout.read()
-        if chunk:
-            buf += chunk
-            if needle in buf:
-                return
-        if proc.poll() is not None:
-            raise RuntimeError(f"{proc.args[0]} exited ({proc.returncode}) before '{needle}':\n{buf}")
-        time.sleep(0.02)
-    raise TimeoutError(f"{proc.args[0]} did not print '{needle}' within {timeout} s:\n{buf}")
+        ready, _, _ = select.select([fd], [], [], 0.05)
+        if ready:
+            chunk = os.read(fd, 65536)
+            if not chunk:  # EOF: the process closed stdout (it exited)
+                break
+            seen += chunk
+            if needle.encode() in seen:
+                return seen.decode(errors="replace")
+        elif proc.poll() is not None:
+            break
+    raise TimeoutError(f"{proc.args[0]}: no '{needle}' within {timeout} s (exit status {proc.poll()}); "
+                       f"output:\n{seen.decode(errors='replace')}")
 
 
 def _stop(proc: subprocess.Popen, timeout: float = 10.0) -> str:
@@ -117,7 +126,7 @@ def run_session(out_dir: Path) -> dict:
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     daemon = None
     try:
-        _wait_for_line(sim, "ready", timeout=20)
+        wait_for_output(sim, "ready", timeout=20)
         daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config_path)],
                                   stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         client.wait_for_socket(str(socket_path), timeout=20, proc=daemon)

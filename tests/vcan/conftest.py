@@ -7,7 +7,6 @@ import json
 import os
 import signal
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -15,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from servoloop import client
-from servoloop.demo import tool_path
+from servoloop.demo import tool_path, wait_for_output
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "tests" / "data"
@@ -67,21 +66,6 @@ anti_windup = "back_calculation"
 """
 
 
-def wait_line(proc: subprocess.Popen, needle: str, timeout: float) -> str:
-    """Read proc's stdout until a line containing needle appears (the process keeps running)."""
-    deadline = time.monotonic() + timeout
-    seen = []
-    while time.monotonic() < deadline:
-        line = proc.stdout.readline()
-        if line:
-            seen.append(line)
-            if needle in line:
-                return line
-        elif proc.poll() is not None:
-            break
-    raise AssertionError(f"{proc.args[0]}: no '{needle}' within {timeout} s; output:\n{''.join(seen)}")
-
-
 class Rig:
     """One simulator and one daemon on a vcan interface, with a socket client."""
 
@@ -99,7 +83,7 @@ class Rig:
         self.sim = subprocess.Popen([tool_path("servoloop-sim"), "--bus", self.iface, "--motor", motor,
                                      "--state-file", str(self.sim_state)],
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        wait_line(self.sim, "ready", 30)
+        wait_for_output(self.sim, "ready", 30)
 
     def write_config(self, **overrides) -> Path:
         values = dict(rate_hz=1000, watchdog_cycles=100, socket=self.socket, csv=self.csv, iface=self.iface,
@@ -113,7 +97,7 @@ class Rig:
         config = self.write_config(**overrides)
         self.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)],
                                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        wait_line(self.daemon, "servoloopd: running", 30)
+        wait_for_output(self.daemon, "servoloopd: running", 30)
         client.wait_for_socket(self.socket, timeout=30, proc=self.daemon)
 
     def client(self) -> client.Client:
@@ -164,4 +148,4 @@ def python_can_bus():
     bus.shutdown()
 
 
-__all__ = ["Rig", "DATA", "REPO", "wait_line", "sys"]
+__all__ = ["Rig", "DATA", "REPO"]

@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# Captures the frames of a demo-like run with can-utils' candump (docs/daemon.md "On the wire").
+# Run inside the harness after tools/setup.sh:  tools/vcan-run -- tools/candump-demo.sh
+set -euo pipefail
+here=$(dirname "$(readlink -f "$0")")
+bin="$here/../.venv/bin"
+work=$(mktemp -d)
+sock="${SERVOLOOP_RUNTIME_DIR:-$work}/candump-demo.sock"
+"$bin/python" - "$work/demo.toml" "$sock" "$work/telemetry.csv" <<'PY'
+import sys
+from servoloop.demo import CONFIG_TEMPLATE, JOINT
+open(sys.argv[1], "w").write(CONFIG_TEMPLATE.format(socket=sys.argv[2], csv=sys.argv[3], joint=JOINT))
+PY
+"$bin/servoloop-sim" --bus vcan0 --motor id=1,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05 >/dev/null &
+sim=$!
+sleep 0.5
+"$bin/servoloopd" --config "$work/demo.toml" >/dev/null &
+daemon=$!
+"$bin/python" -c "from servoloop.client import wait_for_socket; wait_for_socket('$sock', 20)"
+echo "# holding at 0 rad"
+candump -n 8 -t d -x vcan0
+candump -n 40 -t d -x vcan0 > "$work/step.txt" &
+dump=$!
+"$bin/servoloop" set --socket "$sock" joint1 1.0
+wait $dump
+echo "# right after the step to 1 rad"
+head -16 "$work/step.txt"
+sleep 1.5
+echo "# settled"
+candump -n 4 -t d -x vcan0
+kill -TERM $daemon; wait $daemon || true
+kill -TERM $sim; wait $sim || true
+rm -rf "$work"
