@@ -11,5 +11,5 @@ PYBIND11_MODULE(_core, m) {
   servoloop::bindings::bind_control(m);
   servoloop::bindings::bind_daemon(m);
   servoloop::bindings::bind_lti(m);
-  servoloop::bindings::bind_dynamics(m);
+  servoloop::bindings::bind_trajectory(m);
 }

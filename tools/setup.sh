@@ -17,7 +17,7 @@ DEBIAN_PACKAGES=(
 )
 PYTHON_BUILD=("scikit-build-core>=0.8" "pybind11>=2.12")
 PYTHON_TEST=("pytest>=7" "python-can>=4.2" "cantools>=39" "matplotlib>=3.5" "simple-pid>=2" "numpy>=1.22"
-             "scipy>=1.9" "control>=0.9.4")
+             "scipy>=1.9" "control>=0.9.4" "ruckig>=0.9")
 
 log() { printf '\033[1msetup:\033[0m %s\n' "$*"; }
 

@@ -60,10 +60,13 @@ TEST(PidAlloc, EigenMallocCheckIsLive) {
   Eigen::internal::set_is_malloc_allowed(true);
   v.setZero();
   EXPECT_GT(g_eigen_violations, before);
+  if (!servoloop::test::malloc_is_counted()) {
+    GTEST_SKIP() << "sanitizer build: malloc is not interposed (operator new still is)";
+  }
   servoloop::test::AllocationGuard guard;
   Eigen::VectorXd w(kAxes);
   w.setZero();
-  EXPECT_GT(guard.count(), 0u);  // and the interposer sees it
+  EXPECT_GT(guard.count(), 0u);  // and the interposer sees Eigen's malloc
 }
 
 TEST(PidAlloc, TwelveAxisUpdateAllocatesNothing) {

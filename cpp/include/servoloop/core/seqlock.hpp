@@ -1,8 +1,11 @@
 #pragma once
 // Seqlock mailbox: one writer publishes the latest value, any number of readers take consistent
 // snapshots. The writer never waits (the RT thread can be either side); readers retry while a
-// write is in progress. The payload is copied word by word through relaxed atomics, so the
-// protocol is free of data races under the C++ memory model (and clean under TSan).
+// write is in progress. The payload is copied word by word through atomics, so the protocol is
+// free of data races under the C++ memory model. No fences (TSan does not model them): each
+// payload store is a release, ordering the odd sequence number before it; each payload load an
+// acquire, ordering the closing sequence load after it (Boehm, "Can seqlocks get along with
+// programming language memory models?", 2012). On x86 both compile to plain moves.
 #include <atomic>
 #include <cstddef>
 #include <cstdint>
@@ -26,8 +29,7 @@ class Seqlock {
     std::memcpy(words, &v, sizeof(T));
     const std::uint64_t s = seq_.load(std::memory_order_relaxed);
     seq_.store(s + 1, std::memory_order_relaxed);
-    std::atomic_thread_fence(std::memory_order_release);
-    for (std::size_t i = 0; i < kWords; ++i) data_[i].store(words[i], std::memory_order_relaxed);
+    for (std::size_t i = 0; i < kWords; ++i) data_[i].store(words[i], std::memory_order_release);
     seq_.store(s + 2, std::memory_order_release);
   }
 
@@ -37,8 +39,7 @@ class Seqlock {
     for (;;) {
       const std::uint64_t s0 = seq_.load(std::memory_order_acquire);
       if (s0 & 1U) continue;
-      for (std::size_t i = 0; i < kWords; ++i) words[i] = data_[i].load(std::memory_order_relaxed);
-      std::atomic_thread_fence(std::memory_order_acquire);
+      for (std::size_t i = 0; i < kWords; ++i) words[i] = data_[i].load(std::memory_order_acquire);
       if (seq_.load(std::memory_order_relaxed) == s0) break;
     }
     T out;
