@@ -47,16 +47,18 @@ def test_killing_the_simulator_trips_the_watchdog_and_commands_zero_torque(rig, 
     assert status["joints"][0]["command"] == 0.0
     # What goes on the wire now, decoded by cantools from the DBC (not by our codec):
     python_can_bus.set_filters([{"can_id": 1, "can_mask": 0x7FF, "extended": False}])
+    while python_can_bus.recv(timeout=0) is not None:  # frames queued before the fault
+        pass
     deadline = time.monotonic() + 5
     decoded = []
     while len(decoded) < 5 and time.monotonic() < deadline:
         msg = python_can_bus.recv(timeout=1.0)
-        if msg is not None and msg.dlc == 8 and bytes(msg.data) not in _special_frames():
-            decoded.append(db.decode_message("MIT_Command", bytes(msg.data)))
+        if msg is not None and msg.arbitration_id == 1 and msg.dlc == 8 and bytes(msg.data) not in _special_frames():
+            decoded.append(db.decode_message("MitCommand", bytes(msg.data)))
     assert len(decoded) == 5
     for d in decoded:
-        assert abs(d["torque"]) <= 12.0 * 2 / 4095 + 1e-9, d  # zero within one LSB of the 12-bit field
-        assert d["kp"] == pytest.approx(0.0, abs=1e-9) and d["kd"] == pytest.approx(0.0, abs=1e-9)
+        assert abs(d["Torque"]) <= 12.0 * 2 / 4095 + 1e-9, d  # zero within one LSB of the 12-bit field
+        assert d["Kp"] == pytest.approx(0.0, abs=1e-9) and d["Kd"] == pytest.approx(0.0, abs=1e-9)
     time.sleep(0.2)
     assert rig.status()["fault"]["reason"] == "feedback_timeout", "the fault stays latched"
 

@@ -20,15 +20,15 @@ def test_malformed_requests_get_errors_and_the_daemon_keeps_running(rig):
     rig.start_daemon()
     with rig.client() as c:
         for line, needle in [
-            ("not json", "not a JSON object"),
-            ("[1, 2]", "not a JSON object"),
+            ("not json", "not valid JSON"),
+            ("[1, 2]", "must be a JSON object"),
             ('{"cmd": 7}', "missing \"cmd\""),
             ('{"cmd": "fly"}', "unknown cmd"),
             ('{"cmd": "set", "joint": "nope", "position": 0.1}', "unknown joint"),
             ('{"cmd": "set", "joint": "j1"}', "needs \"position\""),
             ('{"cmd": "set", "joint": "j1", "position": "high"}', "must be a number"),
-            ('{"cmd": "set", "joint": "j1", "position": NaN}', "not a JSON object"),  # JSON has no NaN
-            ('{"cmd": "set", "joint": "j1", "position": 1e400}', "finite"),
+            ('{"cmd": "set", "joint": "j1", "position": NaN}', "not valid JSON"),  # JSON has no NaN
+            ('{"cmd": "set", "joint": "j1", "position": 1e400}', "not valid JSON"),  # nor infinity
             ('{"cmd": "set", "joint": "j1", "position": 10.0}', "outside the limits"),
         ]:
             reply = c.raw(line)

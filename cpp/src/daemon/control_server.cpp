@@ -127,9 +127,11 @@ static double number_or(const json& req, const char* key, double fallback, std::
 
 std::string ControlServer::handle_request(std::string_view line) {
   json req = json::parse(line.begin(), line.end(), nullptr, /*allow_exceptions=*/false);
-  if (req.is_discarded() || !req.is_object()) {
-    return error_reply("request is not a JSON object (expected e.g. {\"cmd\":\"status\"})").dump();
+  if (req.is_discarded()) {
+    // NaN, Infinity and numbers beyond double range are not JSON: they end up here too.
+    return error_reply("request is not valid JSON (expected one object per line, e.g. {\"cmd\":\"status\"})").dump();
   }
+  if (!req.is_object()) return error_reply("request must be a JSON object, e.g. {\"cmd\":\"status\"}").dump();
   const auto cmd_it = req.find("cmd");
   if (cmd_it == req.end() || !cmd_it->is_string()) {
     return error_reply("missing \"cmd\" (accepted: status, set, reset, stop)").dump();
