@@ -19,12 +19,13 @@ daemon=$!
 "$bin/python" -c "from servoloop.client import wait_for_socket; wait_for_socket('$sock', 20)"
 echo "# holding at 0 rad"
 candump -n 8 -t d -x vcan0
-candump -n 40 -t d -x vcan0 > "$work/step.txt" &
+candump -n 3000 -t d -x vcan0 > "$work/step.txt" &
 dump=$!
 "$bin/servoloop" set --socket "$sock" joint1 1.0
 wait $dump
 echo "# right after the step to 1 rad"
-head -16 "$work/step.txt"
+# the first frames whose command differs from the hold command
+awk '/ 001 / && !/7F FF 7F F0 00 00 08 04/ {on=1} on' "$work/step.txt" | head -16 || true
 sleep 1.5
 echo "# settled"
 candump -n 4 -t d -x vcan0
