@@ -2,8 +2,8 @@
 # Every test of both languages, after tools/setup.sh has built build/py and .venv:
 #   1. C++ unit tests (GoogleTest under ctest), from the build pip made (warnings as errors);
 #   2. Python tests (pytest, tests/python) against the installed package;
-#   3. vcan integration tests (pytest, tests/vcan) inside the vcan harness: real SocketCAN,
-#      simulator and daemon as separate processes;
+#   3. inside the vcan harness: the C++ CAN tests that need vcan, and the vcan integration
+#      tests (pytest, tests/vcan): real SocketCAN, simulator and daemon as separate processes;
 #   4. the C++ tests again under ASan+UBSan, and the threaded ones under TSan.
 # Set SERVOLOOP_SKIP_SANITIZERS=1 to skip 4 while iterating. Results: build/test-results/*.xml,
 # summed up in the last line.
@@ -22,6 +22,10 @@ run ctest ctest --test-dir build/py -L cpp --output-on-failure -j2 --output-juni
 
 step "Python tests (pytest tests/python)"
 run pytest "$py" -m pytest tests/python -q -p no:cacheprovider --junitxml="$results/pytest.xml"
+
+step "C++ tests that need vcan (ctest -L can, inside the vcan harness)"
+run vcan-cpp tools/vcan-run --count 2 --timeout 600 -- ctest --test-dir build/py -L can --output-on-failure \
+  --output-junit "$PWD/$results/ctest-vcan.xml"
 
 step "vcan integration tests (pytest tests/vcan, inside the vcan harness)"
 run vcan tools/vcan-run --count 2 --timeout 1200 -- "$py" -m pytest tests/vcan -q -p no:cacheprovider \
