@@ -4,7 +4,7 @@
 #   2. Python tests (pytest, tests/python) against the installed package;
 #   3. inside the vcan harness: the C++ CAN tests that need vcan, and the vcan integration
 #      tests (pytest, tests/vcan): real SocketCAN, simulator and daemon as separate processes;
-#   4. the C++ tests again under ASan+UBSan, and the threaded ones under TSan.
+#   4. the C++ tests again under ASan+UBSan (all areas but lti), and the threaded ones under TSan.
 # Set SERVOLOOP_SKIP_SANITIZERS=1 to skip 4 while iterating. Results: build/test-results/*.xml,
 # summed up in the last line.
 set -uo pipefail
@@ -32,14 +32,19 @@ run vcan tools/vcan-run --count 2 --timeout 1200 -- "$py" -m pytest tests/vcan -
   --junitxml="$results/vcan.xml"
 
 if [ "${SERVOLOOP_SKIP_SANITIZERS:-0}" != 1 ]; then
-  step "C++ unit tests under ASan + UBSan"
-  run asan-build cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOLOOP_WERROR=ON \
-    -DSERVOLOOP_SANITIZE=address,undefined -DSERVOLOOP_BUILD_APPS=OFF -DSERVOLOOP_BUILD_PYTHON=OFF >/dev/null
-  run asan-build cmake --build build/asan -j2
-  run asan ctest --test-dir build/asan -L cpp --output-on-failure -j2 --output-junit "$PWD/$results/asan.xml"
+  # Every area whose code meets bad input or runs in the loop; lti (dense linear algebra,
+  # the slowest to compile by far) is left out to keep the suite near 20 minutes on 2 cores.
+  asan_areas=(core can control drivers sim rt daemon system)
+  step "C++ unit tests under ASan + UBSan (${asan_areas[*]})"
+  run asan-build cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
+    -DSERVOLOOP_WERROR=ON -DSERVOLOOP_SANITIZE=address,undefined -DSERVOLOOP_BUILD_APPS=OFF \
+    -DSERVOLOOP_BUILD_PYTHON=OFF >/dev/null
+  run asan-build cmake --build build/asan -j2 --target "${asan_areas[@]/#/test_}"
+  run asan ctest --test-dir build/asan -L "^($(IFS='|'; echo "${asan_areas[*]}"))\$" --output-on-failure -j2 \
+    --output-junit "$PWD/$results/asan.xml"
 
   step "threaded C++ tests under TSan (core, rt)"
-  run tsan-build cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSERVOLOOP_WERROR=ON \
+  run tsan-build cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" -DSERVOLOOP_WERROR=ON \
     -DSERVOLOOP_SANITIZE=thread -DSERVOLOOP_BUILD_APPS=OFF -DSERVOLOOP_BUILD_PYTHON=OFF >/dev/null
   run tsan-build cmake --build build/tsan -j2 --target test_core test_rt
   run tsan ctest --test-dir build/tsan -L 'core|rt' --output-on-failure --output-junit "$PWD/$results/tsan.xml"
