@@ -29,6 +29,14 @@ std::size_t bus_index(const Config& cfg, const std::string& name) {
   throw ConfigError("joint refers to unknown bus '" + name + "'");  // the validator prevents this
 }
 
+void pin_to_cpu(pthread_attr_t& attr, int cpu) {
+  if (cpu < 0) return;
+  cpu_set_t set;
+  CPU_ZERO(&set);
+  CPU_SET(cpu, &set);
+  pthread_attr_setaffinity_np(&attr, sizeof(set), &set);
+}
+
 }  // namespace
 
 Runtime::Runtime(Config config) : config_(std::move(config)) {
@@ -43,6 +51,7 @@ Runtime::Runtime(Config config) : config_(std::move(config)) {
     lj.bus = bus_index(config_, j.bus);
     lj.torque_limit_nm = j.torque_limit_nm;
     lj.limits = {j.position_min_rad, j.position_max_rad, j.velocity_limit_rad_s};
+    lj.setpoint_limits = setpoint_limits(j);
     joints.push_back(lj);
     controllers_.push_back(make_controller(j, config_.loop.rate_hz));
     groups.push_back({controllers_.back().get(), {i}});
@@ -133,12 +142,7 @@ void Runtime::start() {
     pthread_attr_setschedpolicy(&attr, SCHED_FIFO);
     pthread_attr_setschedparam(&attr, &sp);
   }
-  if (lc.cpu >= 0) {
-    cpu_set_t set;
-    CPU_ZERO(&set);
-    CPU_SET(lc.cpu, &set);
-    pthread_attr_setaffinity_np(&attr, sizeof(set), &set);
-  }
+  pin_to_cpu(attr, lc.cpu);
   int rc = pthread_create(&thread_, &attr, &Runtime::thread_main, this);
   if (rc == EPERM && (lc.priority > 0 || lc.cpu >= 0)) {
     realtime_.notes.push_back("SCHED_FIFO priority " + std::to_string(lc.priority) +
@@ -146,12 +150,7 @@ void Runtime::start() {
                               " running with the default scheduler");
     pthread_attr_destroy(&attr);
     pthread_attr_init(&attr);
-    if (lc.cpu >= 0) {
-      cpu_set_t set;
-      CPU_ZERO(&set);
-      CPU_SET(lc.cpu, &set);
-      pthread_attr_setaffinity_np(&attr, sizeof(set), &set);
-    }
+    pin_to_cpu(attr, lc.cpu);
     rc = pthread_create(&thread_, &attr, &Runtime::thread_main, this);
   }
   pthread_attr_destroy(&attr);
