@@ -67,7 +67,7 @@ def expected_normalized(path: tuple, value, base: pathlib.Path):
         return os.path.normpath(base / value)
     if path == ("socket", "mode"):
         return "%04o" % int(value, 8)
-    if path[-1] == "integral_limit" and value == math.inf:
+    if path[-1] in ("integral_limit", "torque_rate_limit") and value == math.inf:
         return None  # JSON has no infinity
     return value
 
@@ -135,7 +135,8 @@ def test_unknown_key_names_position_and_suggests_the_right_key():
     assert lines == [
         "1 error in robot.toml",
         'robot.toml:13:1: joints.shoulder.controller.kpp: unknown key; did you mean "kp"? '
-        "accepted keys: type, kp, ki, kd, tf, derivative, anti_windup, tt, integral_limit, b, c",
+        "accepted keys: type, kp, ki, kd, tf, derivative, derivative_window, anti_windup, tt, integral_limit, b, c, "
+        "torque_rate_limit, deadband, continuous",
     ]
 
 
@@ -225,7 +226,9 @@ def test_defaults_are_the_documented_ones(monkeypatch):
             "initial_setpoint": "hold",
             "controller": {"type": "pid", "kp": 20.0, "ki": 0.0, "kd": 0.0, "tf": 0.0,
                            "derivative": "measured", "anti_windup": "clamp", "tt": 0.0,
-                           "integral_limit": None, "b": 1.0, "c": 0.0}}},
+                           "integral_limit": None, "b": 1.0, "c": 0.0, "derivative_window": 3,
+                           "torque_rate_limit": None, "deadband": 0.0, "continuous": False},
+            "trajectory": None}},
     }
     joint = cfg.joints[0]
     assert joint.initial_setpoint_rad is None
@@ -273,7 +276,8 @@ def test_warnings_are_returned_not_raised():
 
 
 def schema_leaf_paths() -> set[str]:
-    tables = {"loop", "socket", "telemetry", "buses", "joints", "joints.<name>.controller"}
+    tables = {"loop", "socket", "telemetry", "buses", "joints", "joints.<name>.controller",
+              "joints.<name>.trajectory"}
     return {k["path"] for k in _core.config_schema() if k["path"] not in tables}
 
 
@@ -283,6 +287,8 @@ def test_to_dict_keys_are_the_schema_keys():
     for path, _ in leaves(cfg.to_dict()):
         if path[0] in ("buses", "joints"):
             path = (path[0], "<name>") + path[2:]
+        if path == ("joints", "<name>", "trajectory"):
+            continue  # an absent optional table is null
         got.add(".".join(path))
     assert got == schema_leaf_paths()
 

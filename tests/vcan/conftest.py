@@ -85,12 +85,13 @@ class Rig:
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         wait_for_output(self.sim, "ready", 30)
 
-    def write_config(self, **overrides) -> Path:
+    def write_config(self, extra_toml: str = "", **overrides) -> Path:
+        """JOINT_CONFIG with overrides; extra_toml is appended (after [joints.j1.controller])."""
         values = dict(rate_hz=1000, watchdog_cycles=100, socket=self.socket, csv=self.csv, iface=self.iface,
                       node_id=1)
         values.update(overrides)
         path = self.workdir / "rig.toml"
-        path.write_text(JOINT_CONFIG.format(**values))
+        path.write_text(JOINT_CONFIG.format(**values) + extra_toml)
         return path
 
     def start_daemon(self, **overrides) -> None:

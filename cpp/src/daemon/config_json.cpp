@@ -28,7 +28,18 @@ Json pid_json(const ControllerConfig& c) {
           {"tt", p.tt},
           {"integral_limit", p.integral_limit},  // inf is written as null: JSON has no infinity
           {"b", p.b},
-          {"c", p.c}};
+          {"c", p.c},
+          {"derivative_window", p.derivative_window},
+          {"torque_rate_limit", p.torque_rate_limit},  // inf is written as null, like integral_limit
+          {"deadband", p.deadband},
+          {"continuous", p.continuous}};
+}
+
+Json trajectory_json(const std::optional<TrajectoryConfig>& t) {
+  if (!t) return nullptr;
+  return {{"max_velocity", t->max_velocity},
+          {"max_acceleration", t->max_acceleration},
+          {"max_jerk", t->max_jerk}};
 }
 
 Json joint_json(const JointConfig& j) {
@@ -40,7 +51,8 @@ Json joint_json(const JointConfig& j) {
           {"velocity_limit", j.velocity_limit_rad_s},
           {"torque_limit", j.torque_limit_nm},
           {"initial_setpoint", j.initial_setpoint_rad ? Json(*j.initial_setpoint_rad) : Json("hold")},
-          {"controller", pid_json(j.controller)}};
+          {"controller", pid_json(j.controller)},
+          {"trajectory", trajectory_json(j.trajectory)}};
 }
 
 Json config_json(const Config& c) {

@@ -186,9 +186,12 @@ void warn_about_pid(const TableReader& r, const PidConfig& p) {
   if (p.tt > 0.0 && p.anti_windup != AntiWindup::kBackCalculation) {
     r.warn("tt", "has no effect unless anti_windup = \"back_calculation\"");
   }
-  if (p.derivative == DerivativeSource::kFiltered && p.tf == 0.0 && p.kd > 0.0) {
+  if (p.derivative == DerivativeMode::kFiltered && p.tf == 0.0 && p.kd > 0.0) {
     r.warn("derivative", "position is differentiated without a filter (tf = 0): kd amplifies "
                          "encoder noise by kd * rate_hz");
+  }
+  if (r.find("derivative_window") != nullptr && p.derivative != DerivativeMode::kMovingAverage) {
+    r.warn("derivative_window", "has no effect unless derivative = \"moving_average\"");
   }
 }
 
@@ -206,8 +209,24 @@ ControllerConfig read_controller(const TableReader& r) {
   r.read("integral_limit", p.integral_limit);
   r.read("b", p.b);
   r.read("c", p.c);
+  r.read("derivative_window", p.derivative_window);
+  r.read("torque_rate_limit", p.torque_rate_limit);
+  r.read("deadband", p.deadband);
+  r.read("continuous", p.continuous);
   warn_about_pid(r, p);
   return c;
+}
+
+TrajectoryConfig read_trajectory(const TableReader& r, const JointConfig& j) {
+  TrajectoryConfig t;
+  r.read("max_velocity", t.max_velocity);
+  r.read("max_acceleration", t.max_acceleration);
+  r.read("max_jerk", t.max_jerk);
+  if (t.max_velocity > j.velocity_limit_rad_s) {
+    r.warn("max_velocity", "above the joint's velocity_limit (" + format_float(j.velocity_limit_rad_s) +
+                               " rad/s): a joint that follows the setpoint trips the supervisor");
+  }
+  return t;
 }
 
 JointConfig read_joint(std::string name, const TableReader& r) {
@@ -224,6 +243,11 @@ JointConfig read_joint(std::string name, const TableReader& r) {
   if (const toml::table* t = r.read_table("controller")) {
     j.controller = read_controller(TableReader(r.ctx(), *t, r.key_path("controller"),
                                                table_spec("joints.<name>.controller")));
+  }
+  if (const toml::table* t = r.read_table("trajectory", false)) {
+    j.trajectory = read_trajectory(TableReader(r.ctx(), *t, r.key_path("trajectory"),
+                                               table_spec("joints.<name>.trajectory")),
+                                   j);
   }
   return j;
 }

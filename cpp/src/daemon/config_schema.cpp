@@ -142,6 +142,9 @@ constexpr std::array kJointKeys{
     KeySpec{"initial_setpoint", {.kind = Kind::kHoldOrNumber, .unit = "[rad]", .form = "within position_limits"},
             false, "setpoint at enable: \"hold\" = the position measured at enable"},
     KeySpec{"controller", table(), true, "the joint's controller"},
+    KeySpec{"trajectory", table(), false,
+            "setpoint shaping: the client's position is a target reached within these limits",
+            "none (setpoints used as sent)"},
 };
 
 constexpr std::array kControllerKeys{
@@ -150,15 +153,31 @@ constexpr std::array kControllerKeys{
     KeySpec{"ki", number_at_least(0, "[N m/(rad s)]"), false, "integral gain"},
     KeySpec{"kd", number_at_least(0, "[N m s/rad]"), false, "derivative gain"},
     KeySpec{"tf", number_at_least(0, "[s]"), false, "derivative filter time constant; 0 = unfiltered"},
-    KeySpec{"derivative", choice(kDerivativeSourceNames), false,
+    KeySpec{"derivative", choice(kDerivativeModeNames), false,
             "\"measured\" = the drive's velocity (no differentiation); "
-            "\"filtered\" = position differentiated through tf"},
+            "\"filtered\" = position differentiated through tf; "
+            "\"moving_average\" = mean of the last derivative_window differences"},
+    KeySpec{"derivative_window", integer_in(1, 1000), false,
+            "backward differences averaged by derivative = \"moving_average\""},
     KeySpec{"anti_windup", choice(kAntiWindupNames), false, "integrator protection while saturated"},
     KeySpec{"tt", number_at_least(0, "[s]"), false,
             "tracking time of back_calculation; 0 = automatic"},
     KeySpec{"integral_limit", number_above_or_inf(0, "[N m]"), false, "bound on |I|"},
     KeySpec{"b", finite_number(), false, "setpoint weight of the P term"},
     KeySpec{"c", finite_number(), false, "setpoint weight of the D term"},
+    KeySpec{"torque_rate_limit", number_above_or_inf(0, "[N m/s]"), false,
+            "bound on how fast the torque command may change"},
+    KeySpec{"deadband", number_at_least(0, "[rad]"), false,
+            "position errors smaller than this count as zero"},
+    KeySpec{"continuous", boolean(), false,
+            "continuous joint: position errors wrapped to [-pi, pi] (angle wrap)"},
+};
+
+constexpr std::array kTrajectoryKeys{
+    KeySpec{"max_velocity", number_above(0, "[rad/s]"), true, "bound on the setpoint's |velocity|"},
+    KeySpec{"max_acceleration", number_above(0, "[rad/s^2]"), true,
+            "bound on the setpoint's |acceleration|"},
+    KeySpec{"max_jerk", number_above(0, "[rad/s^3]"), true, "bound on the setpoint's |jerk|"},
 };
 
 constexpr std::array kTables{
@@ -170,6 +189,11 @@ constexpr std::array kTables{
     TableSpec{"joints.<name>", "One table per joint, in joint-index order.", kJointKeys},
     TableSpec{"joints.<name>.controller", "The joint's controller; with type = \"pid\" a 2-DOF PID.",
               kControllerKeys},
+    TableSpec{"joints.<name>.trajectory",
+              "Optional. When present, each cycle a jerk-limited filter moves the joint's setpoint "
+              "(position, velocity, acceleration) towards the client's position, which becomes a "
+              "target; the sent velocity is then ignored. Every key is required.",
+              kTrajectoryKeys},
 };
 
 std::string bound_text(std::string_view op, double value) {

@@ -28,23 +28,6 @@ std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint) {
   throw ConfigError("joints." + joint.name + ".protocol: unsupported");
 }
 
-namespace {
-
-control::DerivativeMode derivative_mode(DerivativeSource s) {
-  return s == DerivativeSource::kMeasured ? control::DerivativeMode::kMeasured : control::DerivativeMode::kFiltered;
-}
-
-control::AntiWindup anti_windup(AntiWindup a) {
-  switch (a) {
-    case AntiWindup::kNone: return control::AntiWindup::kNone;
-    case AntiWindup::kClamp: return control::AntiWindup::kClamp;
-    case AntiWindup::kBackCalculation: return control::AntiWindup::kBackCalculation;
-  }
-  return control::AntiWindup::kClamp;
-}
-
-}  // namespace
-
 std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, double rate_hz) {
   const PidConfig& c = joint.controller.pid;
   control::PidJointOptions o;
@@ -52,17 +35,27 @@ std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, d
   o.ki = c.ki;
   o.kd = c.kd;
   o.tf = c.tf;
-  o.derivative = derivative_mode(c.derivative);
-  o.anti_windup = anti_windup(c.anti_windup);
+  o.derivative = c.derivative;
+  o.anti_windup = c.anti_windup;
   o.tt = c.tt;
   o.integral_limit = c.integral_limit;
   o.b = c.b;
   o.c = c.c;
   o.torque_limit_nm = joint.torque_limit_nm;
+  o.torque_rate_limit_nm_s = c.torque_rate_limit;
+  o.deadband_rad = c.deadband;
+  o.continuous = c.continuous;
   control::PidControllerOptions options;
   options.dt_s = 1.0 / rate_hz;
   options.joints = {o};
+  options.derivative_window = static_cast<Eigen::Index>(c.derivative_window);
   return std::make_unique<control::PidController>(options);
+}
+
+std::optional<control::MotionLimits> setpoint_limits(const JointConfig& joint) {
+  if (!joint.trajectory) return std::nullopt;
+  const TrajectoryConfig& t = *joint.trajectory;
+  return control::MotionLimits{t.max_velocity, t.max_acceleration, t.max_jerk};
 }
 
 }  // namespace servoloop::daemon

@@ -1,9 +1,11 @@
 #pragma once
 // Config -> objects: the one place that knows which class implements which config choice.
 #include <memory>
+#include <optional>
 
 #include "servoloop/can/bus.hpp"
 #include "servoloop/control/controller.hpp"
+#include "servoloop/control/trajectory.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/drivers/drive.hpp"
 
@@ -17,5 +19,9 @@ std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint);
 
 /// The joint's controller, running at rate_hz.
 std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, double rate_hz);
+
+/// Limits of the joint's setpoint shaper (rt::LoopJoint::setpoint_limits), none without a
+/// [joints.<name>.trajectory] table.
+std::optional<control::MotionLimits> setpoint_limits(const JointConfig& joint);
 
 }  // namespace servoloop::daemon

@@ -64,6 +64,33 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
   group_setpoints_.resize(largest_group);
   group_commands_.resize(largest_group);
   commands_.resize(joints_.size());
+  const double dt_s = 1.0 / params_.rate_hz;
+  shapers_.resize(joints_.size());
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    if (joints_[i].setpoint_limits) shapers_[i].emplace(*joints_[i].setpoint_limits, dt_s);
+  }
+}
+
+// Controllers restart, and shaped setpoints restart at rest where each joint is now, so a
+// (re)armed joint moves towards its target from its measured position instead of jumping.
+void ControlLoop::reset_controllers() noexcept {
+  for (auto& g : groups_) g.controller->reset();
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    if (shapers_[i]) shapers_[i]->reset(joints_[i].drive->state().position_rad);
+  }
+}
+
+// The client's position is the target; position, velocity and acceleration come from the filter
+// (the torque feedforward is kept as sent).
+void ControlLoop::shape_setpoints() noexcept {
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    if (!shapers_[i]) continue;
+    control::Setpoint& sp = current_setpoints_.joints[i];
+    const control::TrajectorySample s = shapers_[i]->update(sp.position_rad);
+    sp.position_rad = s.position;
+    sp.velocity_rad_s = s.velocity;
+    sp.acceleration_rad_s2 = s.acceleration;
+  }
 }
 
 void ControlLoop::arm() noexcept {
@@ -71,7 +98,7 @@ void ControlLoop::arm() noexcept {
     observations_[i].feedback_count = joints_[i].drive->feedback_count();
   }
   supervisor_.arm(observations_);
-  for (auto& g : groups_) g.controller->reset();
+  reset_controllers();
   state_ = LoopState::kRunning;
 }
 
@@ -100,7 +127,7 @@ void ControlLoop::read_feedback() noexcept {
 void ControlLoop::supervise(bool overran) noexcept {
   if (reset_requested_.exchange(false, std::memory_order_acq_rel) && supervisor_.faulted()) {
     if (supervisor_.reset()) {
-      for (auto& g : groups_) g.controller->reset();
+      reset_controllers();
       state_ = LoopState::kRunning;
     }
   }
@@ -118,6 +145,7 @@ void ControlLoop::compute_commands() noexcept {
   current_setpoints_ = setpoints_.load();
   for (auto& c : commands_) c = drivers::JointCommand{};  // zero torque unless running
   if (state_ != LoopState::kRunning) return;
+  shape_setpoints();
   for (auto& g : groups_) {
     const std::size_t n = g.joints.size();
     for (std::size_t k = 0; k < n; ++k) {

@@ -214,12 +214,17 @@ TEST(ConfigValues, DefaultsAreTheDocumentedOnes) {
   EXPECT_EQ(p.ki, 0.0);
   EXPECT_EQ(p.kd, 0.0);
   EXPECT_EQ(p.tf, 0.0);
-  EXPECT_EQ(p.derivative, DerivativeSource::kMeasured);
+  EXPECT_EQ(p.derivative, DerivativeMode::kMeasured);
   EXPECT_EQ(p.anti_windup, AntiWindup::kClamp);
   EXPECT_EQ(p.tt, 0.0);
   EXPECT_EQ(p.integral_limit, std::numeric_limits<double>::infinity());
   EXPECT_EQ(p.b, 1.0);
   EXPECT_EQ(p.c, 0.0);
+  EXPECT_EQ(p.derivative_window, 3u);
+  EXPECT_EQ(p.torque_rate_limit, std::numeric_limits<double>::infinity());
+  EXPECT_EQ(p.deadband, 0.0);
+  EXPECT_FALSE(p.continuous);
+  EXPECT_FALSE(j.trajectory.has_value());
   EXPECT_TRUE(c.warnings.empty());
 }
 
@@ -259,12 +264,23 @@ TEST(ConfigValues, EveryKeyIsReadAndJointsKeepFileOrder) {
   EXPECT_EQ(p.ki, 3.5);
   EXPECT_EQ(p.kd, 2.25);
   EXPECT_EQ(p.tf, 0.001);
-  EXPECT_EQ(p.derivative, DerivativeSource::kFiltered);
+  EXPECT_EQ(p.derivative, DerivativeMode::kFiltered);
   EXPECT_EQ(p.anti_windup, AntiWindup::kBackCalculation);
   EXPECT_EQ(p.tt, 0.05);
   EXPECT_EQ(p.integral_limit, 4.0);
   EXPECT_EQ(p.b, 0.5);
   EXPECT_EQ(p.c, 0.25);
+  EXPECT_EQ(p.torque_rate_limit, 500.0);
+  EXPECT_EQ(p.deadband, 0.002);
+  EXPECT_TRUE(p.continuous);
+  ASSERT_TRUE(z.trajectory.has_value());
+  EXPECT_EQ(z.trajectory->max_velocity, 3.5);
+  EXPECT_EQ(z.trajectory->max_acceleration, 20.0);
+  EXPECT_EQ(z.trajectory->max_jerk, 400.0);
+  EXPECT_EQ(c.joints[1].controller.pid.derivative, DerivativeMode::kMovingAverage);
+  EXPECT_EQ(c.joints[1].controller.pid.derivative_window, 1u);
+  EXPECT_FALSE(c.joints[1].trajectory.has_value());
+  EXPECT_TRUE(c.warnings.empty());
   EXPECT_EQ(c.joints[1].torque_limit_nm, 10.0);
   EXPECT_EQ(c.joints[1].initial_setpoint_rad, -12.5);
   EXPECT_EQ(c.joints[1].controller.pid.anti_windup, AntiWindup::kNone);
@@ -481,6 +497,34 @@ TEST(ConfigWarnings, SuspiciousButLegalSettingsAreReported) {
   EXPECT_EQ(c.warnings[2], "w.toml:16:8: buses.spare: no joint uses this bus");
 }
 
+TEST(ConfigWarnings, IneffectiveWindowAndFastTrajectoryAreReported) {
+  const Config c = parse_config(minimal_with("derivative_window = 3\n[joints.shoulder.trajectory]\n"
+                                             "max_velocity = 60.0\nmax_acceleration = 1\nmax_jerk = 1"),
+                                "w.toml");
+  ASSERT_EQ(c.warnings.size(), 2u);
+  EXPECT_EQ(c.warnings[0], "w.toml:13:21: joints.shoulder.controller.derivative_window: has no effect unless "
+                           "derivative = \"moving_average\"");
+  EXPECT_EQ(c.warnings[1], "w.toml:15:16: joints.shoulder.trajectory.max_velocity: above the joint's "
+                           "velocity_limit (50.0 rad/s): a joint that follows the setpoint trips the supervisor");
+  EXPECT_TRUE(parse_config(minimal_with("derivative = \"moving_average\"\nderivative_window = 3")).warnings.empty());
+}
+
+TEST(ConfigErrors, TrajectoryTableNeedsEveryLimit) {
+  const std::string message = error_of(minimal_with("[joints.shoulder.trajectory]\nmax_jerk = 5"));
+  EXPECT_TRUE(message.starts_with("2 errors in <string>\n")) << message;
+  EXPECT_NE(message.find("joints.shoulder.trajectory.max_velocity: required key missing; expected a number > 0 "
+                         "[rad/s]"),
+            std::string::npos)
+      << message;
+  EXPECT_NE(message.find("joints.shoulder.trajectory.max_acceleration: required key missing"), std::string::npos)
+      << message;
+  std::string not_a_table(kMinimal);
+  not_a_table.insert(not_a_table.find("[joints.shoulder.controller]"), "trajectory = 1\n");
+  EXPECT_NE(error_of(not_a_table).find("joints.shoulder.trajectory: expected a table, found integer 1"),
+            std::string::npos)
+      << error_of(not_a_table);
+}
+
 // --- JSON and the reference ------------------------------------------------------------------
 
 TEST(ConfigJson, NormalizedDocumentMirrorsTheSchema) {
@@ -495,6 +539,17 @@ TEST(ConfigJson, NormalizedDocumentMirrorsTheSchema) {
   EXPECT_NE(json.find(R"("integral_limit":null)"), std::string::npos) << json;
   EXPECT_NE(json.find(R"("mode":"0660")"), std::string::npos) << json;
   EXPECT_NE(json.find(R"("csv":null)"), std::string::npos) << json;
+  EXPECT_NE(json.find(R"("c":0.0,"derivative_window":3,"torque_rate_limit":null,"deadband":0.0,)"
+                      R"("continuous":false},"trajectory":null})"),
+            std::string::npos)
+      << json;
+  const std::string shaped = to_json(
+      parse_config(minimal_with("[joints.shoulder.trajectory]\nmax_velocity = 2\nmax_acceleration = 8\n"
+                                "max_jerk = 64")),
+      -1);
+  EXPECT_NE(shaped.find(R"("trajectory":{"max_velocity":2.0,"max_acceleration":8.0,"max_jerk":64.0})"),
+            std::string::npos)
+      << shaped;
 }
 
 // The reference tables in docs/config.md must be what the schema generates. With
@@ -529,7 +584,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
     }
     return nullptr;
   };
-  ASSERT_EQ(keys.size(), 5u + 6u + 2u + 3u + 2u + 9u + 11u);
+  ASSERT_EQ(keys.size(), 5u + 6u + 2u + 3u + 2u + 10u + 15u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");
@@ -538,13 +593,34 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
   EXPECT_EQ(find("joints.<name>.torque_limit")->default_value, "required");
   EXPECT_EQ(find("joints.<name>.controller.integral_limit")->default_value, "inf");
   EXPECT_EQ(find("joints.<name>.controller.anti_windup")->default_value, "\"clamp\"");
+  EXPECT_EQ(find("joints.<name>.controller.derivative_window")->default_value, "3");
+  EXPECT_EQ(find("joints.<name>.controller.torque_rate_limit")->default_value, "inf");
+  EXPECT_EQ(find("joints.<name>.controller.deadband")->default_value, "0.0");
+  EXPECT_EQ(find("joints.<name>.controller.continuous")->default_value, "false");
+  EXPECT_EQ(find("joints.<name>.trajectory")->default_value, "none (setpoints used as sent)");
+  EXPECT_EQ(find("joints.<name>.trajectory.max_jerk")->default_value, "required");
+  EXPECT_EQ(find("joints.<name>.trajectory.max_jerk")->accepted, "a number > 0 [rad/s^3]");
 }
 
 TEST(ConfigEnums, NamesAreTheTomlSpellings) {
   EXPECT_EQ(to_string(Protocol::kMit), "mit");
   EXPECT_EQ(to_string(ControllerType::kPid), "pid");
-  EXPECT_EQ(to_string(DerivativeSource::kFiltered), "filtered");
+  EXPECT_EQ(to_string(DerivativeMode::kFiltered), "filtered");
   EXPECT_EQ(to_string(AntiWindup::kBackCalculation), "back_calculation");
+}
+
+// The TOML choices are indexed by the control:: enums: each must be that enum's own spelling.
+TEST(ConfigEnums, ChoicesAreTheControlSpellingsInEnumOrder) {
+  for (std::size_t i = 0; i < kDerivativeModeNames.size(); ++i) {
+    const auto mode = static_cast<DerivativeMode>(i);
+    EXPECT_EQ(kDerivativeModeNames[i], control::to_string(mode));
+    EXPECT_EQ(control::parse_derivative_mode(kDerivativeModeNames[i]), mode);
+  }
+  for (std::size_t i = 0; i < kAntiWindupNames.size(); ++i) {
+    const auto mode = static_cast<AntiWindup>(i);
+    EXPECT_EQ(kAntiWindupNames[i], control::to_string(mode));
+    EXPECT_EQ(control::parse_anti_windup(kAntiWindupNames[i]), mode);
+  }
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <memory>
+#include <optional>
 
 #include "alloc_counter.hpp"
 #include "servoloop/can/virtual_bus.hpp"
@@ -19,6 +20,24 @@ using namespace servoloop;
 namespace {
 
 constexpr std::int64_t kPeriodNs = 1'000'000;
+constexpr double kDt = 1e-3;
+
+// Forwards to the PID and keeps the setpoint it was given: what the loop feeds the controller.
+class SetpointRecorder final : public control::Controller {
+ public:
+  explicit SetpointRecorder(control::Controller& inner) : inner_(inner) {}
+  std::size_t size() const noexcept override { return inner_.size(); }
+  void update(std::span<const drivers::JointState> states, std::span<const control::Setpoint> setpoints,
+              std::span<drivers::JointCommand> commands) noexcept override {
+    last = setpoints[0];
+    inner_.update(states, setpoints, commands);
+  }
+  void reset() noexcept override { inner_.reset(); }
+  control::Setpoint last;
+
+ private:
+  control::Controller& inner_;
+};
 
 struct Bench {
   can::VirtualBusHub hub{1024};
@@ -27,6 +46,7 @@ struct Bench {
   sim::SimRunner runner{sim_bus};
   drivers::MitDrive drive;
   control::PidController pid;
+  SetpointRecorder recorder{pid};
   std::unique_ptr<rt::ControlLoop> loop;
   std::int64_t t_ns = 0;
 
@@ -47,7 +67,9 @@ struct Bench {
     return {1e-3, {j}, 3};
   }
 
-  explicit Bench(std::uint32_t watchdog_cycles = 20) : drive(drive_params()), pid(pid_options()) {
+  explicit Bench(std::uint32_t watchdog_cycles = 20,
+                 std::optional<control::MotionLimits> setpoint_limits = std::nullopt)
+      : drive(drive_params()), pid(pid_options()) {
     sim::SimulatedMitDriveParams sp;
     sp.node_id = 1;
     sp.limits = drive_params().limits;
@@ -61,11 +83,12 @@ struct Bench {
     j.bus = 0;
     j.torque_limit_nm = 6.0;
     j.limits = {-3.0, 3.0, 30.0};
+    j.setpoint_limits = setpoint_limits;
     rt::LoopParams lp;
     lp.rate_hz = 1000.0;
     lp.supervisor.watchdog_cycles = watchdog_cycles;
     loop = std::make_unique<rt::ControlLoop>(lp, std::vector<can::Bus*>{&loop_bus}, std::vector<rt::LoopJoint>{j},
-                                             std::vector<rt::ControllerGroup>{{&pid, {0}}}, 4096);
+                                             std::vector<rt::ControllerGroup>{{&recorder, {0}}}, 4096);
   }
 
   void enable() {
@@ -169,4 +192,82 @@ TEST(Lockstep, SilentDriveTripsTheWatchdogAndTheLoopCommandsZeroTorque) {
   EXPECT_NEAR(cmd->torque_nm, 0.0, (lim.t_max - lim.t_min) / 4095 + 1e-12);  // zero within one 12-bit LSB
   EXPECT_EQ(cmd->kp_nm_per_rad, 0.0);
   EXPECT_EQ(cmd->kd_nm_s_per_rad, 0.0);
+}
+
+// --- setpoint shaping through the jerk-limited filter ------------------------------------------
+
+namespace {
+
+const control::MotionLimits kShapeLimits{2.0, 10.0, 100.0};  // rad/s, rad/s^2, rad/s^3
+
+bool within(double value, double limit) { return std::fabs(value) <= limit * (1.0 + 1e-9); }
+
+}  // namespace
+
+TEST(Lockstep, ShapedStepStaysWithinTheLimitsAndSettlesAtTheTarget) {
+  Bench b(20, kShapeLimits);
+  b.enable();
+  const double start = b.drive.state().position_rad;
+  b.set_position(1.0);
+  double max_v = 0.0, max_a = 0.0, max_j = 0.0, previous_a = 0.0;
+  for (int k = 0; k < 8000; ++k) {
+    b.tick();
+    const control::Setpoint& sp = b.recorder.last;
+    if (k == 0) {
+      EXPECT_LE(std::fabs(sp.position_rad - start), kShapeLimits.max_velocity * kDt);
+    }
+    EXPECT_TRUE(within(sp.velocity_rad_s, kShapeLimits.max_velocity)) << k << ": " << sp.velocity_rad_s;
+    EXPECT_TRUE(within(sp.acceleration_rad_s2, kShapeLimits.max_acceleration)) << k;
+    EXPECT_TRUE(within((sp.acceleration_rad_s2 - previous_a) / kDt, kShapeLimits.max_jerk)) << k;
+    max_v = std::max(max_v, std::fabs(sp.velocity_rad_s));
+    max_a = std::max(max_a, std::fabs(sp.acceleration_rad_s2));
+    max_j = std::max(max_j, std::fabs(sp.acceleration_rad_s2 - previous_a) / kDt);
+    previous_a = sp.acceleration_rad_s2;
+    // Telemetry shows the shaped setpoint, not the client's target.
+    EXPECT_EQ(b.loop->status().load().last.joints[0].setpoint_rad, sp.position_rad) << k;
+  }
+  // The limits are reached (a 1 rad move at these limits saturates all three), not just respected.
+  EXPECT_GT(max_v, 0.99 * kShapeLimits.max_velocity);
+  EXPECT_GT(max_a, 0.99 * kShapeLimits.max_acceleration);
+  EXPECT_GT(max_j, 0.5 * kShapeLimits.max_jerk);
+  EXPECT_EQ(b.recorder.last.position_rad, 1.0);
+  EXPECT_EQ(b.recorder.last.velocity_rad_s, 0.0);
+  const rt::LoopStatus s = b.loop->status().load();
+  EXPECT_EQ(s.fault.reason, rt::FaultReason::kNone);
+  EXPECT_NEAR(b.runner.drive(0).position_rad(), 1.0, 2e-3);
+  EXPECT_LT(std::fabs(b.drive.state().velocity_rad_s), 0.05);
+}
+
+TEST(Lockstep, ShapedSetpointRestartsAtTheMeasuredPositionAfterAFaultReset) {
+  Bench b(20, kShapeLimits);
+  b.enable();
+  b.set_position(1.0);
+  for (int k = 0; k < 300; ++k) b.tick();  // mid-move
+  for (int k = 0; k < 40; ++k) b.tick(/*sim_alive=*/false);
+  ASSERT_EQ(b.loop->status().load().fault.reason, rt::FaultReason::kFeedbackTimeout);
+  // Unpowered while faulted, the joint coasts; the shaper must not resume from where it was.
+  for (int k = 0; k < 500; ++k) b.tick();
+  const double here = b.drive.state().position_rad;
+  const double before_reset = b.recorder.last.position_rad;
+  b.loop->request_reset();
+  b.tick();
+  ASSERT_EQ(b.loop->status().load().fault.reason, rt::FaultReason::kNone);
+  EXPECT_GT(std::fabs(here - before_reset), 10 * kShapeLimits.max_velocity * kDt);
+  EXPECT_LE(std::fabs(b.recorder.last.position_rad - here), kShapeLimits.max_velocity * kDt);
+  // It restarted at rest: one period of maximum jerk is all the velocity it can have gained.
+  EXPECT_TRUE(within(b.recorder.last.velocity_rad_s, 0.5 * kShapeLimits.max_jerk * kDt * kDt));
+}
+
+TEST(Lockstep, CycleWithSetpointShaperAllocatesNothing) {
+  Bench b(20, kShapeLimits);
+  b.enable();
+  b.set_position(0.5);
+  for (int k = 0; k < 10; ++k) b.tick();
+  servoloop::test::AllocationGuard guard;
+  for (int k = 0; k < 500; ++k) {
+    if (k == 250) b.set_position(-0.5);  // re-planning towards a new target allocates nothing either
+    b.tick();
+  }
+  EXPECT_EQ(guard.count(), 0u) << "ControlLoop::cycle + JerkLimitedFilter + PID + drivers + simulator";
+  EXPECT_NE(b.recorder.last.velocity_rad_s, 0.0);  // the shaper was running during the guard
 }

@@ -14,6 +14,8 @@
 #include <string_view>
 #include <vector>
 
+#include "servoloop/control/pid.hpp"
+
 namespace servoloop::daemon {
 
 /// Drive protocol of a joint (value of `joints.<name>.protocol`).
@@ -26,25 +28,21 @@ enum class ControllerType : std::uint8_t { kPid };
 /// TOML spelling of each ControllerType, indexed by its value.
 inline constexpr std::array<std::string_view, 1> kControllerTypeNames{"pid"};
 
-/// Where the PID derivative term comes from.
-enum class DerivativeSource : std::uint8_t {
-  kMeasured,  ///< the drive's velocity feedback (no differentiation)
-  kFiltered,  ///< position differentiated through a first-order filter with time constant tf
-};
-/// TOML spelling of each DerivativeSource, indexed by its value.
-inline constexpr std::array<std::string_view, 2> kDerivativeSourceNames{"measured", "filtered"};
-
-/// How the PID integrator is kept from winding up while the output saturates.
-enum class AntiWindup : std::uint8_t { kNone, kClamp, kBackCalculation };
-/// TOML spelling of each AntiWindup, indexed by its value.
+// The PID options are control::'s own enums (parse/to_string in control/pid.hpp), so the config
+// and the controller cannot disagree on what a choice means.
+using control::AntiWindup;
+using control::DerivativeMode;
+/// TOML spelling of each DerivativeMode, indexed by its value (== control::to_string()).
+inline constexpr std::array<std::string_view, 3> kDerivativeModeNames{"filtered", "moving_average",
+                                                                      "measured"};
+/// TOML spelling of each AntiWindup, indexed by its value (== control::to_string()).
 inline constexpr std::array<std::string_view, 3> kAntiWindupNames{"none", "clamp",
                                                                   "back_calculation"};
 
 /// TOML spelling of an enum value ("mit", "pid", "measured", "clamp", ...).
 std::string_view to_string(Protocol value) noexcept;
 std::string_view to_string(ControllerType value) noexcept;
-std::string_view to_string(DerivativeSource value) noexcept;
-std::string_view to_string(AntiWindup value) noexcept;
+using control::to_string;  // DerivativeMode, AntiWindup
 
 /// `[loop]`: the control thread.
 struct LoopConfig {
@@ -86,12 +84,24 @@ struct PidConfig {
   double ki = 0.0;  ///< integral gain [N m/(rad s)]
   double kd = 0.0;  ///< derivative gain [N m s/rad]
   double tf = 0.0;  ///< derivative filter time constant [s]; 0 = unfiltered
-  DerivativeSource derivative = DerivativeSource::kMeasured;  ///< source of the D term
+  DerivativeMode derivative = DerivativeMode::kMeasured;  ///< source of the D term
+  std::uint32_t derivative_window = 3;  ///< samples averaged by derivative = "moving_average"
   AntiWindup anti_windup = AntiWindup::kClamp;                ///< integrator protection
   double tt = 0.0;  ///< back-calculation tracking time [s]; 0 = automatic
   double integral_limit = std::numeric_limits<double>::infinity();  ///< bound on |I| [N m]
   double b = 1.0;   ///< setpoint weight of the P term
   double c = 0.0;   ///< setpoint weight of the D term
+  double torque_rate_limit = std::numeric_limits<double>::infinity();  ///< bound on |du/dt| [N m/s]
+  double deadband = 0.0;    ///< dead zone on the position error [rad]
+  bool continuous = false;  ///< continuous joint: position errors wrapped to [-pi, pi]
+};
+
+/// `[joints.<name>.trajectory]`: the client's position setpoint becomes a target reached through
+/// a jerk-limited setpoint filter that never exceeds these limits.
+struct TrajectoryConfig {
+  double max_velocity = 0.0;      ///< [rad/s]
+  double max_acceleration = 0.0;  ///< [rad/s^2]
+  double max_jerk = 0.0;          ///< [rad/s^3]
 };
 
 /// `[joints.<name>.controller]`.
@@ -113,6 +123,7 @@ struct JointConfig {
   double torque_limit_nm = 0.0;       ///< |torque| limit [N m] (required in the file)
   std::optional<double> initial_setpoint_rad;  ///< [rad]; none = hold the position at enable
   ControllerConfig controller;                 ///< the joint's controller
+  std::optional<TrajectoryConfig> trajectory;  ///< none = setpoints are used as sent
 };
 
 /// A whole, validated configuration.

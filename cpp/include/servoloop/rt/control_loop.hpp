@@ -6,11 +6,13 @@
 #include <atomic>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <span>
 #include <vector>
 
 #include "servoloop/can/bus.hpp"
 #include "servoloop/control/controller.hpp"
+#include "servoloop/control/jerk_limited_filter.hpp"
 #include "servoloop/core/seqlock.hpp"
 #include "servoloop/core/spsc_ring.hpp"
 #include "servoloop/drivers/drive.hpp"
@@ -28,6 +30,9 @@ struct LoopJoint {
   std::size_t bus = 0;              ///< index into the loop's buses
   double torque_limit_nm = 0.0;     ///< |command| is clamped to this [N m]
   JointLimits limits;
+  /// When set, the client's position setpoint is a target the joint's setpoint reaches through
+  /// a control::JerkLimitedFilter within these limits [rad/s, rad/s^2, rad/s^3].
+  std::optional<control::MotionLimits> setpoint_limits;
 };
 
 /// A controller and the joints (indices into the loop's joints) it drives, in its order.
@@ -90,6 +95,8 @@ class ControlLoop {
 
  private:
   void supervise(bool overran) noexcept;
+  void reset_controllers() noexcept;
+  void shape_setpoints() noexcept;
   void compute_commands() noexcept;
   void write_commands() noexcept;
   void publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::int64_t compute_ns) noexcept;
@@ -115,6 +122,7 @@ class ControlLoop {
   std::vector<drivers::JointCommand> group_commands_;
   std::vector<drivers::JointCommand> commands_;
   SetpointTable current_setpoints_;
+  std::vector<std::optional<control::JerkLimitedFilter>> shapers_;  // per joint, if limited
 
   LoopState state_ = LoopState::kStarting;
   std::uint64_t cycle_ = 0;
