@@ -3,6 +3,6 @@
 foreach(name pid lti)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench_${name}.cpp)
     add_executable(bench_${name} bench_${name}.cpp)
-    target_link_libraries(bench_${name} PRIVATE servoloop_daemon)
+    target_link_libraries(bench_${name} PRIVATE servoloop)
   endif()
 endforeach()
