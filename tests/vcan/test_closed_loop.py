@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import signal
+import stat
 import time
 
 import pytest
@@ -15,6 +17,7 @@ from conftest import DATA
 def test_joint_reaches_its_setpoint(rig):
     rig.start_sim()
     rig.start_daemon()
+    assert stat.S_IMODE(os.stat(rig.socket).st_mode) == 0o660, "control socket mode (socket.mode default)"
     with rig.client() as c:
         c.set_position("j1", 1.0)
     status = rig.wait_status(lambda s: abs(s["joints"][0]["position"] - 1.0) < 0.01 and
