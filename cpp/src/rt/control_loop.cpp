@@ -69,15 +69,44 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     if (joints_[i].setpoint_limits) shapers_[i].emplace(*joints_[i].setpoint_limits, dt_s);
   }
+  estimated_count_.assign(joints_.size(), 0);
 }
 
-// Controllers restart, and shaped setpoints restart at rest where each joint is now, so a
-// (re)armed joint moves towards its target from its measured position instead of jumping.
+// Controllers restart, and shaped setpoints and estimators restart at rest where each joint is
+// now, so a (re)armed joint moves towards its target from its measured position instead of jumping.
 void ControlLoop::reset_controllers() noexcept {
   for (auto& g : groups_) g.controller->reset();
   for (std::size_t i = 0; i < joints_.size(); ++i) {
-    if (shapers_[i]) shapers_[i]->reset(joints_[i].drive->state().position_rad);
+    const drivers::Drive& d = *joints_[i].drive;
+    if (shapers_[i]) shapers_[i]->reset(d.state().position_rad);
+    if (joints_[i].estimator != nullptr) {
+      joints_[i].estimator->reset(d.state().position_rad);
+      estimated_count_[i] = d.feedback_count();
+    }
   }
+}
+
+// Step 3: only a new measurement goes through an estimator, so a missed reply is not counted
+// as the joint standing still.
+void ControlLoop::estimate() noexcept {
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    JointEstimator* e = joints_[i].estimator;
+    const drivers::Drive& d = *joints_[i].drive;
+    if (e == nullptr || d.feedback_count() == estimated_count_[i]) continue;
+    estimated_count_[i] = d.feedback_count();
+    e->update(d.state().position_rad);
+  }
+}
+
+// What joint's controller sees: the drive's state, with position and velocity from its
+// estimator when it has one.
+drivers::JointState ControlLoop::controller_state(std::size_t joint) const noexcept {
+  drivers::JointState s = joints_[joint].drive->state();
+  if (const JointEstimator* e = joints_[joint].estimator) {
+    s.position_rad = e->position_rad();
+    s.velocity_rad_s = e->velocity_rad_s();
+  }
+  return s;
 }
 
 // The client's position is the target; position, velocity and acceleration come from the filter
@@ -149,7 +178,7 @@ void ControlLoop::compute_commands() noexcept {
   for (auto& g : groups_) {
     const std::size_t n = g.joints.size();
     for (std::size_t k = 0; k < n; ++k) {
-      group_states_[k] = joints_[g.joints[k]].drive->state();
+      group_states_[k] = controller_state(g.joints[k]);
       group_setpoints_[k] = current_setpoints_.joints[g.joints[k]];
     }
     g.controller->update({group_states_.data(), n}, {group_setpoints_.data(), n},
@@ -213,6 +242,7 @@ void ControlLoop::cycle(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept
   if (overran) ++overruns_;
   read_feedback();
   supervise(overran);
+  estimate();
   compute_commands();
   write_commands();
   const std::int64_t compute_ns = monotonic_ns() - wake_ns;

@@ -22,7 +22,7 @@ namespace {
 constexpr std::int64_t kPeriodNs = 1'000'000;
 constexpr double kDt = 1e-3;
 
-// Forwards to the PID and keeps the setpoint it was given: what the loop feeds the controller.
+// Forwards to the PID and keeps the setpoint and state it was given: what the loop feeds the controller.
 class SetpointRecorder final : public control::Controller {
  public:
   explicit SetpointRecorder(control::Controller& inner) : inner_(inner) {}
@@ -30,10 +30,12 @@ class SetpointRecorder final : public control::Controller {
   void update(std::span<const drivers::JointState> states, std::span<const control::Setpoint> setpoints,
               std::span<drivers::JointCommand> commands) noexcept override {
     last = setpoints[0];
+    last_state = states[0];
     inner_.update(states, setpoints, commands);
   }
   void reset() noexcept override { inner_.reset(); }
   control::Setpoint last;
+  drivers::JointState last_state;
 
  private:
   control::Controller& inner_;
@@ -68,7 +70,8 @@ struct Bench {
   }
 
   explicit Bench(std::uint32_t watchdog_cycles = 20,
-                 std::optional<control::MotionLimits> setpoint_limits = std::nullopt)
+                 std::optional<control::MotionLimits> setpoint_limits = std::nullopt,
+                 rt::JointEstimator* estimator = nullptr)
       : drive(drive_params()), pid(pid_options()) {
     sim::SimulatedMitDriveParams sp;
     sp.node_id = 1;
@@ -84,6 +87,7 @@ struct Bench {
     j.torque_limit_nm = 6.0;
     j.limits = {-3.0, 3.0, 30.0};
     j.setpoint_limits = setpoint_limits;
+    j.estimator = estimator;
     rt::LoopParams lp;
     lp.rate_hz = 1000.0;
     lp.supervisor.watchdog_cycles = watchdog_cycles;
@@ -270,4 +274,93 @@ TEST(Lockstep, CycleWithSetpointShaperAllocatesNothing) {
   }
   EXPECT_EQ(guard.count(), 0u) << "ControlLoop::cycle + JerkLimitedFilter + PID + drivers + simulator";
   EXPECT_NE(b.recorder.last.velocity_rad_s, 0.0);  // the shaper was running during the guard
+}
+
+// --- an observer in front of the joint's controller ---------------------------------------------
+
+namespace {
+
+// The textbook alpha-beta recursion with the calls rt::FilterEstimator adapts (those of
+// lti::AlphaBetaFilter, which this binary does not link); gains inside the stability region
+// 0 < alpha < 2, 0 < beta < 4 - 2 alpha.
+struct TextbookAlphaBeta {
+  double alpha = 0.3, beta = 0.05, x = 0.0, v = 0.0;
+  void step(double z) noexcept {
+    const double xp = x + v * kDt;
+    x = xp + alpha * (z - xp);
+    v += beta / kDt * (z - xp);
+  }
+  void reset(double position_rad, double velocity_rad_s) noexcept {
+    x = position_rad;
+    v = velocity_rad_s;
+  }
+  double position() const noexcept { return x; }
+  double velocity() const noexcept { return v; }
+};
+
+using Observer = rt::FilterEstimator<TextbookAlphaBeta>;
+
+}  // namespace
+
+TEST(Lockstep, ObserverFeedsTheControllerTheFilteredVelocityAndTheJointSettles) {
+  Observer observer{TextbookAlphaBeta{}};
+  Bench b(20, std::nullopt, &observer);
+  b.enable();
+  // A second filter, fed here from each new reply the drive decoded, predicts what the loop's
+  // controller must have been given.
+  TextbookAlphaBeta ref;
+  ref.reset(b.drive.state().position_rad, 0.0);
+  std::uint64_t seen = b.drive.feedback_count();
+  b.set_position(1.0);
+  double largest_difference_from_drive = 0.0;
+  for (int k = 0; k < 8000; ++k) {
+    b.tick();
+    // After tick() the drive holds the feedback that this cycle's controller was given.
+    if (b.drive.feedback_count() != seen) {
+      seen = b.drive.feedback_count();
+      ref.step(b.drive.state().position_rad);
+    }
+    ASSERT_EQ(b.recorder.last_state.velocity_rad_s, ref.v) << k;
+    ASSERT_EQ(b.recorder.last_state.position_rad, ref.x) << k;
+    largest_difference_from_drive = std::max(
+        largest_difference_from_drive,
+        std::fabs(b.recorder.last_state.velocity_rad_s - b.drive.state().velocity_rad_s));
+  }
+  EXPECT_GT(largest_difference_from_drive, 1e-3) << "the controller was given the drive's velocity";
+  const rt::LoopStatus s = b.loop->status().load();
+  EXPECT_EQ(s.fault.reason, rt::FaultReason::kNone);
+  EXPECT_NEAR(b.runner.drive(0).position_rad(), 1.0, 2e-3);
+  EXPECT_LT(std::fabs(observer.velocity_rad_s()), 0.05);
+  // Telemetry keeps the raw measurement.
+  EXPECT_EQ(s.last.joints[0].position_rad, b.drive.state().position_rad);
+}
+
+TEST(Lockstep, ObserverRestartsAtTheMeasuredPositionAfterAFaultReset) {
+  Observer observer{TextbookAlphaBeta{}};
+  Bench b(20, std::nullopt, &observer);
+  b.enable();
+  EXPECT_EQ(observer.position_rad(), b.drive.state().position_rad);  // reset at arm()
+  b.set_position(1.0);
+  for (int k = 0; k < 100; ++k) b.tick();  // moving
+  ASSERT_GT(std::fabs(observer.velocity_rad_s()), 0.1);
+  for (int k = 0; k < 40; ++k) b.tick(/*sim_alive=*/false);
+  ASSERT_EQ(b.loop->status().load().fault.reason, rt::FaultReason::kFeedbackTimeout);
+  for (int k = 0; k < 500; ++k) b.tick();  // coasting, unpowered
+  b.loop->request_reset();
+  b.loop->cycle(b.t_ns, b.t_ns);  // the reset happens in this cycle, before any new sample
+  ASSERT_EQ(b.loop->status().load().fault.reason, rt::FaultReason::kNone);
+  EXPECT_EQ(b.recorder.last_state.position_rad, b.drive.state().position_rad);
+  EXPECT_EQ(b.recorder.last_state.velocity_rad_s, 0.0);
+}
+
+TEST(Lockstep, CycleWithObserverAllocatesNothing) {
+  Observer observer{TextbookAlphaBeta{}};
+  Bench b(20, std::nullopt, &observer);
+  b.enable();
+  b.set_position(0.5);
+  for (int k = 0; k < 10; ++k) b.tick();
+  servoloop::test::AllocationGuard guard;
+  for (int k = 0; k < 500; ++k) b.tick();
+  EXPECT_EQ(guard.count(), 0u) << "ControlLoop::cycle + observer + PID + drivers + simulator";
+  EXPECT_NE(observer.velocity_rad_s(), 0.0);  // the observer was running during the guard
 }

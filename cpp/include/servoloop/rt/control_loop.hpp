@@ -16,6 +16,7 @@
 #include "servoloop/core/seqlock.hpp"
 #include "servoloop/core/spsc_ring.hpp"
 #include "servoloop/drivers/drive.hpp"
+#include "servoloop/rt/joint_estimator.hpp"
 #include "servoloop/rt/stats.hpp"
 #include "servoloop/rt/supervisor.hpp"
 #include "servoloop/rt/telemetry.hpp"
@@ -33,6 +34,9 @@ struct LoopJoint {
   /// When set, the client's position setpoint is a target the joint's setpoint reaches through
   /// a control::JerkLimitedFilter within these limits [rad/s, rad/s^2, rad/s^3].
   std::optional<control::MotionLimits> setpoint_limits;
+  /// When set (not owned; outlives the loop), the joint's controller sees this estimator's
+  /// position and velocity instead of the drive's; it is fed each new measured position.
+  JointEstimator* estimator = nullptr;
 };
 
 /// A controller and the joints (indices into the loop's joints) it drives, in its order.
@@ -97,6 +101,8 @@ class ControlLoop {
   void supervise(bool overran) noexcept;
   void reset_controllers() noexcept;
   void shape_setpoints() noexcept;
+  void estimate() noexcept;
+  drivers::JointState controller_state(std::size_t joint) const noexcept;
   void compute_commands() noexcept;
   void write_commands() noexcept;
   void publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::int64_t compute_ns) noexcept;
@@ -123,6 +129,7 @@ class ControlLoop {
   std::vector<drivers::JointCommand> commands_;
   SetpointTable current_setpoints_;
   std::vector<std::optional<control::JerkLimitedFilter>> shapers_;  // per joint, if limited
+  std::vector<std::uint64_t> estimated_count_;  // per joint: feedback count last estimated from
 
   LoopState state_ = LoopState::kStarting;
   std::uint64_t cycle_ = 0;
