@@ -25,14 +25,12 @@
 #include "servoloop/control/moving_average.hpp"
 #include "servoloop/control/scurve_trajectory.hpp"
 #include "servoloop/control/trapezoidal_trajectory.hpp"
+#include "bind.hpp"
 #include "servoloop/core/error.hpp"
 
 namespace py = pybind11;
 using namespace py::literals;
 
-namespace servoloop::bindings {
-void bind_trajectory(py::module_& m);  // called from module.cpp
-}
 
 namespace {
 

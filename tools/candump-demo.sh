@@ -8,10 +8,11 @@ work=$(mktemp -d)
 sock="${SERVOLOOP_RUNTIME_DIR:-$work}/candump-demo.sock"
 "$bin/python" - "$work/demo.toml" "$sock" "$work/telemetry.csv" <<'PY'
 import sys
-from servoloop.demo import CONFIG_TEMPLATE, JOINT
-open(sys.argv[1], "w").write(CONFIG_TEMPLATE.format(socket=sys.argv[2], csv=sys.argv[3], joint=JOINT))
+from servoloop.demo import demo_config
+open(sys.argv[1], "w").write(demo_config(sys.argv[2], sys.argv[3]))
 PY
-"$bin/servoloop-sim" --bus vcan0 --motor id=1,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05 >/dev/null &
+motor=$("$bin/python" -c "from servoloop.demo import SIM_MOTOR; print(SIM_MOTOR)")
+"$bin/servoloop-sim" --bus vcan0 --motor "$motor" >/dev/null &
 sim=$!
 sleep 0.5
 "$bin/servoloopd" --config "$work/demo.toml" >/dev/null &

@@ -31,10 +31,10 @@ RECORD_AFTER_S = 2.5
 SETTLE_BAND = 0.02  # settled = within 2 % of the step
 
 CONFIG_TEMPLATE = """\
-# Written by `servoloop demo`: one AK80-6 on vcan0 under PID position control.
+# Written by servoloop: one AK80-6 under PID position control.
 [loop]
-rate_hz = 1000
-watchdog_cycles = 200   # generous: the User-Mode Linux guest stalls for milliseconds at times
+rate_hz = {rate_hz}
+watchdog_cycles = {watchdog_cycles}
 
 [socket]
 path = "{socket}"
@@ -43,12 +43,12 @@ path = "{socket}"
 csv = "{csv}"
 
 [buses.can0]
-interface = "vcan0"
+interface = "{iface}"
 
 [joints.{joint}]
 bus = "can0"
 protocol = "mit"
-node_id = 1
+node_id = {node_id}
 model = "AK80-6"
 position_limits = [-3.0, 3.0]
 velocity_limit = 30.0
@@ -63,6 +63,15 @@ kd = 1.2
 derivative = "measured"
 anti_windup = "back_calculation"
 """
+
+
+def demo_config(socket: str | Path, csv: str | Path, *, joint: str = JOINT, rate_hz: float = 1000,
+                watchdog_cycles: int = 200, iface: str = "vcan0", node_id: int = 1) -> str:
+    """The demo's servoloopd config (TOML). The default watchdog is generous: the User-Mode Linux
+    guest stalls for milliseconds at times. The vcan tests and tools/candump-demo.sh use it too."""
+    return CONFIG_TEMPLATE.format(socket=socket, csv=csv, joint=joint, rate_hz=rate_hz,
+                                  watchdog_cycles=watchdog_cycles, iface=iface, node_id=node_id)
+
 
 SIM_MOTOR = "id=1,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05"
 
@@ -120,7 +129,7 @@ def run_session(out_dir: Path) -> dict:
     socket_path = runtime_dir / "demo.sock"
     csv_path = out_dir / "telemetry.csv"
     config_path = out_dir / "demo.toml"
-    config_path.write_text(CONFIG_TEMPLATE.format(socket=socket_path, csv=csv_path.resolve(), joint=JOINT))
+    config_path.write_text(demo_config(socket_path, csv_path.resolve()))
 
     sim = subprocess.Popen([tool_path("servoloop-sim"), "--bus", "vcan0", "--motor", SIM_MOTOR],
                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
@@ -177,8 +186,8 @@ def _read_csv(path: Path) -> dict[str, list[float]]:
 
 def step_metrics(t: list[float], setpoint: list[float], position: list[float]) -> tuple[float, float, float, float]:
     """(final error, overshoot %, 10-90 % rise time, 2 % settling time) of the last setpoint step."""
-    change = max(i for i in range(1, len(setpoint)) if setpoint[i] != setpoint[i - 1]) if any(
-        setpoint[i] != setpoint[i - 1] for i in range(1, len(setpoint))) else 0
+    steps = [i for i in range(1, len(setpoint)) if setpoint[i] != setpoint[i - 1]]
+    change = steps[-1] if steps else 0
     y0, r = position[change], setpoint[-1]
     step = r - y0
     ys = position[change:]

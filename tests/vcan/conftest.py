@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 
 from servoloop import client
-from servoloop.demo import tool_path, wait_for_output
+from servoloop.demo import SIM_MOTOR, demo_config, tool_path, wait_for_output
 
 REPO = Path(__file__).resolve().parents[2]
 DATA = REPO / "tests" / "data"
@@ -32,38 +32,6 @@ def pytest_collection_modifyitems(config, items):
         item.add_marker(skip)
 
 
-JOINT_CONFIG = """\
-[loop]
-rate_hz = {rate_hz}
-watchdog_cycles = {watchdog_cycles}
-
-[socket]
-path = "{socket}"
-
-[telemetry]
-csv = "{csv}"
-
-[buses.can0]
-interface = "{iface}"
-
-[joints.j1]
-bus = "can0"
-protocol = "mit"
-node_id = {node_id}
-model = "AK80-6"
-position_limits = [-3.0, 3.0]
-velocity_limit = 30.0
-torque_limit = 6.0
-initial_setpoint = 0.0
-
-[joints.j1.controller]
-type = "pid"
-kp = 25.0
-ki = 10.0
-kd = 1.2
-derivative = "measured"
-anti_windup = "back_calculation"
-"""
 
 
 class Rig:
@@ -79,19 +47,19 @@ class Rig:
         self.sim: subprocess.Popen | None = None
         self.daemon: subprocess.Popen | None = None
 
-    def start_sim(self, motor: str = "id=1,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05") -> None:
+    def start_sim(self, motor: str = SIM_MOTOR) -> None:
         self.sim = subprocess.Popen([tool_path("servoloop-sim"), "--bus", self.iface, "--motor", motor,
                                      "--state-file", str(self.sim_state)],
                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         wait_for_output(self.sim, "ready", 30)
 
     def write_config(self, extra_toml: str = "", **overrides) -> Path:
-        """JOINT_CONFIG with overrides; extra_toml is appended (after [joints.j1.controller])."""
-        values = dict(rate_hz=1000, watchdog_cycles=100, socket=self.socket, csv=self.csv, iface=self.iface,
-                      node_id=1)
+        """The demo's config for joint j1 with overrides; extra_toml is appended (after
+        [joints.j1.controller])."""
+        values = dict(watchdog_cycles=100, iface=self.iface)
         values.update(overrides)
         path = self.workdir / "rig.toml"
-        path.write_text(JOINT_CONFIG.format(**values) + extra_toml)
+        path.write_text(demo_config(self.socket, self.csv, joint="j1", **values) + extra_toml)
         return path
 
     def start_daemon(self, **overrides) -> None:
