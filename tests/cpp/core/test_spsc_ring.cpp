@@ -42,9 +42,14 @@ TEST(SpscRing, TwoThreadsTransferEveryRecordInOrder) {
   // Run under TSan in CI: any missing acquire/release shows up as a race report.
   SpscRing<std::uint64_t> ring(256);
   constexpr std::uint64_t kN = 200000;
+  std::uint64_t refused = 0;  // pushes the producer saw fail (scheduling decides how many)
   std::thread producer([&] {
     for (std::uint64_t i = 0; i < kN;) {
-      if (ring.push(i)) ++i;
+      if (ring.push(i)) {
+        ++i;
+      } else {
+        ++refused;
+      }
     }
   });
   std::uint64_t expected = 0, v = 0;
@@ -55,5 +60,5 @@ TEST(SpscRing, TwoThreadsTransferEveryRecordInOrder) {
     }
   }
   producer.join();
-  EXPECT_GT(ring.dropped(), 0u);  // the producer outran the consumer at times: counted, not lost silently
+  EXPECT_EQ(ring.dropped(), refused);  // every refused push is counted, none silently
 }
