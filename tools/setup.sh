@@ -12,12 +12,12 @@ cd "$(dirname "$(readlink -f "$0")")/.."
 DEBIAN_PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   python3 python3-dev python3-venv python3-pip
-  libeigen3-dev libgtest-dev libgmock-dev nlohmann-json3-dev libtomlplusplus-dev
+  libeigen3-dev libgtest-dev libgmock-dev nlohmann-json3-dev libtomlplusplus-dev libtinyxml2-dev
   can-utils iproute2 kmod user-mode-linux
 )
 PYTHON_BUILD=("scikit-build-core>=0.8" "pybind11>=2.12")
 PYTHON_TEST=("pytest>=7" "python-can>=4.2" "cantools>=39" "matplotlib>=3.5" "simple-pid>=2" "numpy>=1.22"
-             "scipy>=1.9" "control>=0.9.4" "ruckig>=0.9")
+             "scipy>=1.9" "control>=0.9.4" "ruckig>=0.9" "canopen>=2.2" "pin>=3")
 
 log() { printf '\033[1msetup:\033[0m %s\n' "$*"; }
 

@@ -22,31 +22,43 @@ SimRunner::SimRunner(can::Bus& bus, const SimRunnerParams& params)
   validate(params_);
 }
 
-SimulatedMitDrive& SimRunner::add_drive(const SimulatedMitDriveParams& drive, const DcMotorParams& motor,
-                                        double position_rad) {
+SimulatedDrive& SimRunner::add(std::unique_ptr<SimulatedDrive> drive) {
   for (const auto& d : drives_) {
-    if (d->params().node_id == drive.node_id) {
-      throw ConfigError("sim runner: two simulated drives with node id " + std::to_string(drive.node_id));
+    if (d->protocol() == drive->protocol() && d->node_id() == drive->node_id()) {
+      throw ConfigError("sim runner: two simulated " + std::string(drive->protocol()) + " drives with node id " +
+                        std::to_string(drive->node_id()));
     }
   }
-  drives_.push_back(std::make_unique<SimulatedMitDrive>(drive, motor, position_rad));
+  drives_.push_back(std::move(drive));
   return *drives_.back();
 }
 
-void SimRunner::dispatch(const can::Frame& frame) noexcept {
-  can::Frame reply;
-  for (auto& d : drives_) {
-    if (d->params().node_id != frame.id || frame.extended) continue;
-    if (d->handle(frame, reply)) {
-      if (bus_.send(reply) == can::SendStatus::kOk) {
-        ++counters_.tx_frames;
-      } else {
-        ++counters_.tx_failed;
-      }
+SimulatedMitDrive& SimRunner::add_drive(const SimulatedMitDriveParams& drive, const DcMotorParams& motor,
+                                        double position_rad) {
+  auto d = std::make_unique<SimulatedMitDrive>(drive, motor, position_rad);
+  SimulatedMitDrive& ref = *d;
+  add(std::move(d));
+  return ref;
+}
+
+void SimRunner::send(std::span<const can::Frame> frames) noexcept {
+  for (const auto& f : frames) {
+    if (bus_.send(f) == can::SendStatus::kOk) {
+      ++counters_.tx_frames;
+    } else {
+      ++counters_.tx_failed;
     }
-    return;
   }
-  ++counters_.unclaimed;
+}
+
+void SimRunner::dispatch(const can::Frame& frame) noexcept {
+  bool claimed = false;
+  for (auto& d : drives_) {
+    const SimHandleResult r = d->handle(frame, sim_time_ns_, out_);
+    claimed = claimed || r.mine;
+    send(std::span<const can::Frame>(out_.data(), std::min(r.replies, out_.size())));
+  }
+  if (!claimed) ++counters_.unclaimed;
 }
 
 std::size_t SimRunner::serve() noexcept {
@@ -66,9 +78,12 @@ void SimRunner::advance(std::int64_t dt_ns) noexcept {
   const std::int64_t steps = pending_ns_ / params_.substep_ns;
   pending_ns_ -= steps * params_.substep_ns;
   for (std::int64_t k = 0; k < steps; ++k) {
-    for (auto& d : drives_) d->step(substep_s_);
+    sim_time_ns_ += params_.substep_ns;
+    for (auto& d : drives_) {
+      const std::size_t n = d->step(substep_s_, sim_time_ns_, out_);
+      send(std::span<const can::Frame>(out_.data(), std::min(n, out_.size())));
+    }
   }
-  sim_time_ns_ += steps * params_.substep_ns;
   counters_.substeps += static_cast<std::uint64_t>(steps);
 }
 

@@ -66,7 +66,7 @@ struct Rig {
   std::array<Frame, 4> tx{};
   std::array<Frame, 16> rx{};
 
-  Rig() { runner.add_drive(sim_drive(1), plant(), 0.0); }
+  servoloop::sim::SimulatedMitDrive& drive = runner.add_drive(sim_drive(1), plant(), 0.0);
 
   void send(std::size_t n) {
     for (std::size_t i = 0; i < n; ++i) ASSERT_EQ(host_bus.send(tx[i]), servoloop::can::SendStatus::kOk);
@@ -104,7 +104,7 @@ TEST(SimRunner, ClosedLoopOverTheProtocolReachesTheTarget) {
 
   EXPECT_EQ(rig.cycle(rig.host.encode_disable(rig.tx)), 2u);
   EXPECT_FALSE(rig.runner.drive(0).enabled());
-  EXPECT_EQ(rig.runner.drive(0).counters().exits, 1u);
+  EXPECT_EQ(rig.drive.counters().exits, 1u);
   EXPECT_EQ(rig.runner.counters().tx_failed, 0u);
 }
 

@@ -1,37 +1,69 @@
 #pragma once
 // Setup-time helpers of servoloop-sim, kept in the library so they are unit tested: parsing a
-// "--motor id=1,model=AK80-6,..." spec and writing the drives' state as one JSON line.
+// "--motor protocol=mit,id=1,model=AK80-6,..." spec, building the simulated drive it names, and
+// writing the drives' state as one JSON line.
+#include <cstdint>
+#include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
+#include <utility>
+#include <vector>
 
 #include "servoloop/sim/dc_motor.hpp"
 #include "servoloop/sim/sim_runner.hpp"
-#include "servoloop/sim/simulated_mit_drive.hpp"
+#include "servoloop/sim/simulated_drive.hpp"
 
 namespace servoloop::sim {
 
-/// Model simulated when a motor spec names none.
-inline constexpr std::string_view kDefaultSimModel = "AK80-6";
+/// Protocol simulated when a motor spec names none.
+inline constexpr std::string_view kDefaultSimProtocol = "mit";
 
-/// One simulated motor as given on the command line.
+/// One simulated motor as given on the command line: the keys every protocol shares, and the
+/// protocol's own keys, which its factory reads (see SpecOptions in cpp/src/sim/spec_options.hpp).
 struct MotorSpec {
-  std::string model{kDefaultSimModel};  ///< a name from drivers::mit::known_models()
-  SimulatedMitDriveParams drive{};      ///< node id, limits (from the model), timeout, reply format
-  DcMotorParams motor{};                ///< plant (defaults in docs/simulator.md)
-  double position_rad = 0.0;            ///< initial joint position [rad]
+  std::string text;                            ///< the spec as given (for messages)
+  std::string protocol{kDefaultSimProtocol};   ///< "mit", "odrive", "cia402"
+  std::string bus;                             ///< interface it answers on; empty = servoloop-sim's --bus
+  std::uint32_t node_id = 0;                   ///< node id; the protocol checks its range
+  std::string model;                           ///< drive model; empty = the protocol's default
+  DcMotorParams motor{};                       ///< plant (defaults in docs/simulator.md)
+  std::optional<double> torque_limit_nm;       ///< plant torque limit [N m]; none = the protocol's default
+  double position_rad = 0.0;                   ///< initial joint position [rad]
+  std::vector<std::pair<std::string, std::string>> options;  ///< protocol-specific key=value, in order
 };
 
-/// Parse "id=N[,model=M][,inertia=..][,gear=..][,load_inertia=..][,viscous=..][,coulomb=..]
-/// [,torque_limit=..][,timeout_ms=..][,position=..][,reply_id=..][,reply_len=6|8]
-/// [,temperature=..]". Throws ConfigError naming the key, the value and what is accepted.
+/// Parse "[protocol=P,][bus=IFACE,]id=N[,model=M][,inertia=..][,gear=..][,load_inertia=..]
+/// [,viscous=..][,coulomb=..][,torque_limit=..][,position=..][,protocol keys...]". Unknown
+/// protocols and malformed common keys throw ConfigError naming the key, the value and what is
+/// accepted; protocol keys are checked by make_simulated_drive().
 MotorSpec parse_motor_spec(std::string_view spec);
 
-/// The keys parse_motor_spec accepts, comma-separated (for usage texts).
+/// The keys every protocol accepts, comma-separated (for usage texts).
 std::string_view motor_spec_keys() noexcept;
 
-/// One line of JSON: {"event":event,"sim_time_s":..,"runner":{..},"motors":[{id, model, enabled,
-/// timed_out, position, velocity, torque, counters{..}}, ..]}; specs[i] describes drive(i).
-std::string state_json(const SimRunner& runner, std::span<const MotorSpec> specs, std::string_view event);
+/// The protocols servoloop-sim can simulate and their own keys, one "name: keys" line each.
+std::string protocol_keys();
+
+/// Build the simulated drive a spec describes (setup time). Throws ConfigError for a bad
+/// protocol-specific key or value.
+std::unique_ptr<SimulatedDrive> make_simulated_drive(const MotorSpec& spec);
+
+/// The state of one runner (one bus), as state_json() combines it.
+struct BusReport {
+  std::string bus;          ///< interface name
+  double sim_time_s = 0.0;  ///< simulated time integrated on this bus [s]
+  std::string runner;       ///< the runner's counters, a JSON object
+  std::string motors;       ///< its motors' JSON objects, comma-separated
+};
+
+/// Report of a runner whose drive(i) was built from specs[i] (call from the runner's thread).
+BusReport bus_report(const SimRunner& runner, std::span<const MotorSpec> specs, std::string_view bus);
+
+/// One line of JSON: {"event", "sim_time_s" (the first bus's), "runner" (the first bus's
+/// counters), "motors": [every motor: id, protocol, model, bus, enabled, timed_out, position,
+/// velocity, torque, counters], "buses": [{bus, sim_time_s, runner}]}.
+std::string state_json(std::span<const BusReport> buses, std::string_view event);
 
 }  // namespace servoloop::sim

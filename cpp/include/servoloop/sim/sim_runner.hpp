@@ -1,6 +1,7 @@
 #pragma once
-// SimRunner: serves a set of simulated drives on one Bus and advances their plants with a fixed
-// sub-step. Two ways to drive it:
+// SimRunner: serves a set of simulated drives (any mix of protocols, see SimulatedDrive) on one
+// Bus and advances their plants with a fixed sub-step. Every received frame is offered to every
+// drive (broadcasts such as SYNC reach them all); replies and cyclic frames go out at once. Two ways to drive it:
 //  - lockstep (tests): step(dt) serves waiting frames, then integrates exactly dt of simulated
 //    time; nothing depends on the wall clock, so runs are reproducible bit for bit;
 //  - real time (servoloop-sim): run() waits for frames, integrates the CLOCK_MONOTONIC time
@@ -17,6 +18,7 @@
 
 #include "servoloop/can/bus.hpp"
 #include "servoloop/can/frame.hpp"
+#include "servoloop/sim/simulated_drive.hpp"
 #include "servoloop/sim/simulated_mit_drive.hpp"
 
 namespace servoloop::sim {
@@ -47,7 +49,11 @@ class SimRunner {
   /// The bus must outlive the runner. Throws ConfigError for invalid params.
   explicit SimRunner(can::Bus& bus, const SimRunnerParams& params = {});
 
-  /// Add a drive (setup time: allocates). Throws ConfigError if the node id is already taken.
+  /// Add a drive (setup time: allocates). Throws ConfigError if a drive of the same protocol
+  /// already has its node id.
+  SimulatedDrive& add(std::unique_ptr<SimulatedDrive> drive);
+
+  /// Add a simulated MIT drive (setup time); returns it with its MIT-specific accessors.
   SimulatedMitDrive& add_drive(const SimulatedMitDriveParams& drive, const DcMotorParams& motor,
                                double position_rad = 0.0);
 
@@ -68,13 +74,14 @@ class SimRunner {
   /// Simulated time integrated so far [ns].
   std::int64_t sim_time_ns() const noexcept { return sim_time_ns_; }
   std::size_t drive_count() const noexcept { return drives_.size(); }
-  SimulatedMitDrive& drive(std::size_t i) noexcept { return *drives_[i]; }
-  const SimulatedMitDrive& drive(std::size_t i) const noexcept { return *drives_[i]; }
+  SimulatedDrive& drive(std::size_t i) noexcept { return *drives_[i]; }
+  const SimulatedDrive& drive(std::size_t i) const noexcept { return *drives_[i]; }
   const SimRunnerCounters& counters() const noexcept { return counters_; }
   const SimRunnerParams& params() const noexcept { return params_; }
 
  private:
   void dispatch(const can::Frame& frame) noexcept;
+  void send(std::span<const can::Frame> frames) noexcept;
   void catch_up_to(std::int64_t now_ns) noexcept;
 
   static constexpr std::size_t kRxBatch = 64;
@@ -82,8 +89,9 @@ class SimRunner {
   can::Bus& bus_;
   SimRunnerParams params_;
   double substep_s_;
-  std::vector<std::unique_ptr<SimulatedMitDrive>> drives_;
+  std::vector<std::unique_ptr<SimulatedDrive>> drives_;
   std::array<can::Frame, kRxBatch> rx_{};
+  std::array<can::Frame, kMaxSimFramesPerCall> out_{};
   std::int64_t sim_time_ns_ = 0;
   std::int64_t pending_ns_ = 0;      // integrated time not yet a whole sub-step
   std::int64_t last_wall_ns_ = -1;   // CLOCK_MONOTONIC of the last real-time integration

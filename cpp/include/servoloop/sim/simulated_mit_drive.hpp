@@ -5,10 +5,15 @@
 // every sub-step while in motor mode, and cuts torque when commands stop for longer than its
 // timeout. handle() and step() are noexcept and allocation-free.
 #include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
 
 #include "servoloop/can/frame.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/sim/dc_motor.hpp"
+#include "servoloop/sim/simulated_drive.hpp"
 
 namespace servoloop::sim {
 
@@ -40,7 +45,18 @@ struct SimulatedMitDriveCounters {
   std::uint64_t timeouts = 0;    ///< times the command timeout cut the torque
 };
 
-class SimulatedMitDrive {
+struct MotorSpec;
+
+/// Model simulated when a protocol=mit spec names none.
+inline constexpr std::string_view kDefaultSimMitModel = "AK80-6";
+
+/// The MIT-specific keys of a servoloop-sim --motor spec (besides the common ones).
+inline constexpr std::string_view kSimMitKeys = "timeout_ms, reply_id, reply_len, temperature (model: a name from drivers::mit::known_models(), default AK80-6)";
+
+/// Build a simulated MIT drive from a spec (protocol=mit). Throws ConfigError naming a bad key.
+std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec);
+
+class SimulatedMitDrive final : public SimulatedDrive {
  public:
   /// The plant starts at rest at position_rad (joint side, before any set-zero).
   SimulatedMitDrive(const SimulatedMitDriveParams& params, const DcMotorParams& motor, double position_rad = 0.0);
@@ -52,17 +68,24 @@ class SimulatedMitDrive {
   /// Advance one sub-step of dt_s [s]: timeout bookkeeping, impedance law, plant.
   void step(double dt_s) noexcept;
 
+  // SimulatedDrive: the two calls above, as the runner makes them (MIT drives send no cyclic frames).
+  std::string_view protocol() const noexcept override { return "mit"; }
+  std::uint32_t node_id() const noexcept override { return params_.node_id; }
+  SimHandleResult handle(const can::Frame& frame, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;
+  std::size_t step(double dt_s, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;
+  std::string counters_json() const override;
+
   /// The reply the drive would send now.
   can::Frame make_reply() const noexcept;
 
-  bool enabled() const noexcept { return enabled_; }
+  bool enabled() const noexcept override { return enabled_; }
   /// Position as the drive reports it (plant position minus the set-zero offset) [rad].
-  double position_rad() const noexcept { return plant_.state().position_rad - zero_offset_rad_; }
-  double velocity_rad_s() const noexcept { return plant_.state().velocity_rad_s; }
+  double position_rad() const noexcept override { return plant_.state().position_rad - zero_offset_rad_; }
+  double velocity_rad_s() const noexcept override { return plant_.state().velocity_rad_s; }
   /// Torque applied in the last sub-step [N m].
-  double torque_nm() const noexcept { return plant_.state().torque_nm; }
+  double torque_nm() const noexcept override { return plant_.state().torque_nm; }
   /// True while the last command has timed out (torque cut until the next command).
-  bool timed_out() const noexcept { return timed_out_; }
+  bool timed_out() const noexcept override { return timed_out_; }
   const drivers::mit::MitCommand& command() const noexcept { return command_; }
   const SimulatedMitDriveParams& params() const noexcept { return params_; }
   const DcMotor& plant() const noexcept { return plant_; }
