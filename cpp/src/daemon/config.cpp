@@ -22,6 +22,7 @@ const T* find_named(const std::vector<T>& items, std::string_view name) noexcept
 
 std::string_view to_string(Protocol value) noexcept { return name_of(value, kProtocolNames); }
 std::string_view to_string(ControllerType value) noexcept { return name_of(value, kControllerTypeNames); }
+std::string_view to_string(ObserverType value) noexcept { return name_of(value, kObserverTypeNames); }
 
 std::filesystem::path default_socket_path() {
   const char* runtime_dir = std::getenv("SERVOLOOP_RUNTIME_DIR");

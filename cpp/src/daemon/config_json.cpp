@@ -16,6 +16,33 @@ std::string octal_mode(std::uint32_t mode) {
   return std::string(digits.begin(), digits.end());
 }
 
+Json matrix_json(const Eigen::MatrixXd& m) {
+  Json rows = Json::array();
+  for (Eigen::Index i = 0; i < m.rows(); ++i) {
+    Json row = Json::array();
+    for (Eigen::Index j = 0; j < m.cols(); ++j) row.push_back(m(i, j));
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+Json state_feedback_json(const ControllerConfig& c) {
+  const StateFeedbackConfig& f = c.state_feedback;
+  Json out = {{"type", to_string(c.type)}, {"gain", matrix_json(f.gain)}};
+  if (c.type == ControllerType::kStateFeedback) return out;
+  out["a"] = matrix_json(f.a);
+  out["b"] = matrix_json(f.b);
+  if (c.type == ControllerType::kLqr) {
+    out["q"] = matrix_json(f.q);
+    out["r"] = matrix_json(f.r);
+  } else {
+    Json poles = Json::array();
+    for (const auto& z : f.poles) poles.push_back(z.imag() == 0.0 ? Json(z.real()) : Json{z.real(), z.imag()});
+    out["poles"] = std::move(poles);
+  }
+  return out;
+}
+
 Json pid_json(const ControllerConfig& c) {
   const PidConfig& p = c.pid;
   return {{"type", to_string(c.type)},
@@ -42,6 +69,19 @@ Json trajectory_json(const std::optional<TrajectoryConfig>& t) {
           {"max_jerk", t->max_jerk}};
 }
 
+Json controller_json(const ControllerConfig& c) {
+  return c.type == ControllerType::kPid ? pid_json(c) : state_feedback_json(c);
+}
+
+Json observer_json(const std::optional<ObserverConfig>& o) {
+  if (!o) return nullptr;
+  return {{"type", to_string(o->type)},
+          {"alpha", o->alpha},
+          {"beta", o->beta},
+          {"accel_std", o->accel_std},
+          {"resolution", o->resolution}};
+}
+
 Json joint_json(const JointConfig& j) {
   return {{"bus", j.bus},
           {"protocol", to_string(j.protocol)},
@@ -51,8 +91,10 @@ Json joint_json(const JointConfig& j) {
           {"velocity_limit", j.velocity_limit_rad_s},
           {"torque_limit", j.torque_limit_nm},
           {"initial_setpoint", j.initial_setpoint_rad ? Json(*j.initial_setpoint_rad) : Json("hold")},
-          {"controller", pid_json(j.controller)},
-          {"trajectory", trajectory_json(j.trajectory)}};
+          {"controller", j.group.empty() ? controller_json(j.controller) : Json(nullptr)},
+          {"trajectory", trajectory_json(j.trajectory)},
+          {"observer", observer_json(j.observer)},
+          {"group", j.group.empty() ? Json(nullptr) : Json(j.group)}};
 }
 
 Json config_json(const Config& c) {
@@ -60,6 +102,8 @@ Json config_json(const Config& c) {
   for (const BusConfig& b : c.buses) buses[b.name] = {{"interface", b.interface}, {"fd", b.fd}};
   Json joints = Json::object();
   for (const JointConfig& j : c.joints) joints[j.name] = joint_json(j);
+  Json groups = Json::object();
+  for (const GroupConfig& g : c.groups) groups[g.name] = {{"joints", g.joints}, {"controller", controller_json(g.controller)}};
   return {{"loop",
            {{"rate_hz", c.loop.rate_hz},
             {"priority", c.loop.priority},
@@ -73,7 +117,8 @@ Json config_json(const Config& c) {
             {"ring_capacity", c.telemetry.ring_capacity},
             {"decimation", c.telemetry.decimation}}},
           {"buses", buses},
-          {"joints", joints}};
+          {"joints", joints},
+          {"groups", groups}};
 }
 
 }  // namespace

@@ -12,6 +12,8 @@
 #include "daemon/config_reader.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
+#include "servoloop/lti/place.hpp"
+#include "servoloop/lti/riccati.hpp"
 #include "servoloop/rt/telemetry.hpp"
 
 namespace servoloop::daemon {
@@ -195,10 +197,8 @@ void warn_about_pid(const TableReader& r, const PidConfig& p) {
   }
 }
 
-ControllerConfig read_controller(const TableReader& r) {
-  ControllerConfig c;
-  r.read_choice("type", c.type);
-  PidConfig& p = c.pid;  // the only type so far: its keys are the table's keys
+PidConfig read_pid(const TableReader& r) {
+  PidConfig p;
   r.read("kp", p.kp);
   r.read("ki", p.ki);
   r.read("kd", p.kd);
@@ -214,7 +214,124 @@ ControllerConfig read_controller(const TableReader& r) {
   r.read("deadband", p.deadband);
   r.read("continuous", p.continuous);
   warn_about_pid(r, p);
+  return p;
+}
+
+// Keys of the state-feedback table each type needs; the others have no effect.
+struct FeedbackKeys {
+  ControllerType type;
+  std::array<std::string_view, 4> needs;
+};
+constexpr std::array kFeedbackKeys{
+    FeedbackKeys{ControllerType::kStateFeedback, {"gain", "", "", ""}},
+    FeedbackKeys{ControllerType::kLqr, {"a", "b", "q", "r"}},
+    FeedbackKeys{ControllerType::kPlace, {"a", "b", "poles", ""}},
+};
+
+// Reports a missing key the type needs; warns about given keys it ignores. True when all present.
+bool check_feedback_keys(const TableReader& r, ControllerType type) {
+  const auto& needs = std::find_if(kFeedbackKeys.begin(), kFeedbackKeys.end(),
+                                   [&](const FeedbackKeys& k) { return k.type == type; })->needs;
+  bool complete = true;
+  for (const std::string_view key : {"gain", "a", "b", "q", "r", "poles"}) {
+    const bool needed = std::find(needs.begin(), needs.end(), key) != needs.end();
+    const bool given = r.find(key, false) != nullptr;
+    if (needed && !given) {
+      r.ctx().diag.error(r.where(), r.key_path(key),
+                         "required for type " + quote(to_string(type)) + "; expected " + describe(r.spec(key).rule));
+      complete = false;
+    } else if (!needed && given) {
+      r.warn(key, "has no effect for type " + quote(to_string(type)));
+    }
+  }
+  return complete;
+}
+
+// lqr / place: K from the model now, so an impossible design is a config error, not a fault.
+void design_gain(const TableReader& r, StateFeedbackConfig& f, ControllerType type) {
+  try {
+    if (type == ControllerType::kLqr) {
+      f.gain = lti::lqr(f.a, f.b, f.q, f.r).K;
+    } else {
+      lti::ComplexVector poles(static_cast<Eigen::Index>(f.poles.size()));
+      for (std::size_t i = 0; i < f.poles.size(); ++i) poles(static_cast<Eigen::Index>(i)) = f.poles[i];
+      f.gain = lti::place(f.a, f.b, poles);
+    }
+  } catch (const Error& e) {
+    r.ctx().diag.error(r.where(), r.key_path("type"),
+                       std::string(to_string(type)) + " design failed: " + e.what());
+  }
+}
+
+StateFeedbackConfig read_state_feedback(const TableReader& r, ControllerType type, Eigen::Index n) {
+  StateFeedbackConfig f;
+  if (!check_feedback_keys(r, type)) return f;
+  bool ok = true;
+  if (type == ControllerType::kStateFeedback) {
+    r.read_matrix("gain", n, 2 * n, f.gain);
+    return f;
+  }
+  ok = r.read_matrix("a", 2 * n, 2 * n, f.a) && ok;
+  ok = r.read_matrix("b", 2 * n, n, f.b) && ok;
+  if (type == ControllerType::kLqr) {
+    ok = r.read_matrix("q", 2 * n, 2 * n, f.q) && ok;
+    ok = r.read_matrix("r", n, n, f.r) && ok;
+  } else {
+    ok = r.read_poles("poles", static_cast<std::size_t>(2 * n), f.poles) && ok;
+  }
+  if (ok) design_gain(r, f, type);
+  return f;
+}
+
+// The controller type written in the table, if it names one (the table's keys depend on it).
+std::optional<ControllerType> peek_type(const toml::table& t) {
+  const auto* type = t.get_as<std::string>("type");
+  if (type == nullptr) return std::nullopt;
+  const auto it = std::find(kControllerTypeNames.begin(), kControllerTypeNames.end(), type->get());
+  if (it == kControllerTypeNames.end()) return std::nullopt;
+  return static_cast<ControllerType>(it - kControllerTypeNames.begin());
+}
+
+/// The controller table of a joint (n = 1, pid allowed) or a group of n joints.
+ControllerConfig read_controller(const TableReader& parent, const toml::table& t, Eigen::Index n, bool allow_pid) {
+  const ControllerType peeked = peek_type(t).value_or(ControllerType::kPid);
+  const bool pid = peeked == ControllerType::kPid;
+  const TableReader r(parent.ctx(), t, parent.key_path("controller"),
+                      table_spec(pid ? "joints.<name>.controller" : "<controller>"));
+  ControllerConfig c;
+  r.read_choice("type", c.type);
+  if (pid) {
+    if (!allow_pid && r.find("type", false) != nullptr) {
+      r.reject("type", *r.find("type"), "a group's controller is \"state_feedback\", \"lqr\" or \"place\"");
+    }
+    c.pid = read_pid(r);
+  } else {
+    c.state_feedback = read_state_feedback(r, c.type, n);
+  }
   return c;
+}
+
+ObserverConfig read_observer(const TableReader& r) {
+  ObserverConfig o;
+  r.read_choice("type", o.type);
+  const bool has_alpha = r.read("alpha", o.alpha);
+  const bool has_beta = r.read("beta", o.beta);
+  r.read("accel_std", o.accel_std);
+  r.read("resolution", o.resolution);
+  if (o.type == ObserverType::kKalman) {
+    if (r.find("alpha", false) != nullptr) r.warn("alpha", "has no effect for type \"kalman\"");
+    if (r.find("beta", false) != nullptr) r.warn("beta", "has no effect for type \"kalman\"");
+  } else if (has_alpha != has_beta) {
+    const std::string_view missing = has_alpha ? "beta" : "alpha";
+    r.ctx().diag.error(r.where(), r.key_path(missing),
+                       "alpha and beta are given together (or neither, to derive them from accel_std and resolution)");
+  } else if (has_alpha && (o.alpha <= 0.0 || o.beta <= 0.0 || o.beta >= 4.0 - 2.0 * o.alpha)) {
+    // Jury's test of the alpha-beta error dynamics: stable iff 0 < alpha, 0 < beta < 4 - 2 alpha.
+    r.ctx().diag.error(r.where(), r.key_path("beta"),
+                       "alpha = " + format_float(o.alpha) + ", beta = " + format_float(o.beta) +
+                           " is an unstable tracker (stable when 0 < alpha and 0 < beta < 4 - 2 alpha)");
+  }
+  return o;
 }
 
 TrajectoryConfig read_trajectory(const TableReader& r, const JointConfig& j) {
@@ -240,14 +357,15 @@ JointConfig read_joint(std::string name, const TableReader& r) {
   r.read("velocity_limit", j.velocity_limit_rad_s);
   r.read("torque_limit", j.torque_limit_nm);
   read_initial_setpoint(r, j, limits_ok);
-  if (const toml::table* t = r.read_table("controller")) {
-    j.controller = read_controller(TableReader(r.ctx(), *t, r.key_path("controller"),
-                                               table_spec("joints.<name>.controller")));
-  }
+  // Required unless a group runs the joint: read_groups() checks that once groups are known.
+  if (const toml::table* t = r.read_table("controller", false)) j.controller = read_controller(r, *t, 1, true);
   if (const toml::table* t = r.read_table("trajectory", false)) {
     j.trajectory = read_trajectory(TableReader(r.ctx(), *t, r.key_path("trajectory"),
                                                table_spec("joints.<name>.trajectory")),
                                    j);
+  }
+  if (const toml::table* t = r.read_table("observer", false)) {
+    j.observer = read_observer(TableReader(r.ctx(), *t, r.key_path("observer"), table_spec("joints.<name>.observer")));
   }
   return j;
 }
@@ -265,13 +383,20 @@ void read_buses(const TableReader& root, Config& config) {
                       });
 }
 
-void read_joints(const TableReader& root, Config& config) {
+/// Where each joint was defined and whether it has its own controller table.
+struct JointSite {
+  Region at;
+  bool has_controller = false;
+};
+
+void read_joints(const TableReader& root, Config& config, std::vector<JointSite>& sites) {
   Context& ctx = root.ctx();
   Region overflow_at{};
   root.for_each_named("joints", table_spec("joints.<name>"),
                       [&](std::string name, const Region& at, const TableReader& r) {
                         if (config.joints.size() == rt::kMaxTelemetryJoints) overflow_at = at;
                         config.joints.push_back(read_joint(std::move(name), r));
+                        sites.push_back({r.where(), r.find("controller", false) != nullptr});
                       });
   if (config.joints.size() > rt::kMaxTelemetryJoints) {
     ctx.diag.error(overflow_at, "joints",
@@ -293,6 +418,53 @@ void read_joints(const TableReader& root, Config& config) {
   }
 }
 
+GroupConfig read_group(std::string name, const TableReader& r, Config& config, const std::vector<JointSite>& sites) {
+  GroupConfig g;
+  g.name = std::move(name);
+  std::vector<std::string_view> known;
+  for (const JointConfig& j : config.joints) known.push_back(j.name);
+  if (r.read_names("joints", g.joints)) {
+    for (const std::string& member : g.joints) {
+      const auto it = std::find(known.begin(), known.end(), member);
+      if (it == known.end()) {
+        r.reject("joints", *r.find("joints"),
+                 join_notes({"no joint " + quote(member), did_you_mean(member, known),
+                             "defined joints: " + join_list(known, false)}));
+        continue;
+      }
+      const auto index = static_cast<std::size_t>(it - known.begin());
+      JointConfig& joint = config.joints[index];
+      if (!joint.group.empty()) {
+        r.reject("joints", *r.find("joints"), "joint " + quote(member) + " is already in group " + quote(joint.group));
+        continue;
+      }
+      if (sites[index].has_controller) {
+        r.ctx().diag.error(sites[index].at, join_path(join_path("joints", member), "controller"),
+                           "joint is run by group " + quote(g.name) + ": remove its own controller table");
+      }
+      joint.group = g.name;
+      g.indices.push_back(index);
+    }
+  }
+  if (const toml::table* t = r.read_table("controller")) {
+    g.controller = read_controller(r, *t, static_cast<Eigen::Index>(std::max<std::size_t>(g.joints.size(), 1)), false);
+  }
+  return g;
+}
+
+void read_groups(const TableReader& root, Config& config, const std::vector<JointSite>& sites) {
+  root.for_each_named("groups", table_spec("groups.<name>"), [&](std::string name, const Region&, const TableReader& r) {
+    config.groups.push_back(read_group(std::move(name), r, config, sites));
+  });
+  for (std::size_t i = 0; i < config.joints.size(); ++i) {
+    const JointConfig& j = config.joints[i];
+    if (j.group.empty() && !sites[i].has_controller) {
+      root.ctx().diag.error(sites[i].at, join_path(join_path("joints", j.name), "controller"),
+                            "required key missing; expected a table (or list the joint in a [groups.<name>])");
+    }
+  }
+}
+
 Config read_document(Context& ctx, const toml::table& root_table) {
   const TableReader root(ctx, root_table, "", table_spec(""));
   Config config;
@@ -304,7 +476,9 @@ Config read_document(Context& ctx, const toml::table& root_table) {
     config.telemetry = read_telemetry(TableReader(ctx, *t, "telemetry", table_spec("telemetry")));
   }
   read_buses(root, config);
-  read_joints(root, config);
+  std::vector<JointSite> sites;
+  read_joints(root, config, sites);
+  read_groups(root, config, sites);
   return config;
 }
 

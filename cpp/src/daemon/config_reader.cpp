@@ -1,5 +1,7 @@
 #include "daemon/config_reader.hpp"
 
+#include <cmath>
+
 #include <sstream>
 
 #include "servoloop/core/error.hpp"
@@ -174,6 +176,110 @@ bool TableReader::read(std::string_view key, std::string& out) const {
   }
   reject(key, *node);
   return false;
+}
+
+namespace {
+
+std::string shape_text(Eigen::Index rows, Eigen::Index cols) {
+  return std::to_string(rows) + " x " + std::to_string(cols);
+}
+
+// A TOML array of finite numbers, or nullopt.
+std::optional<std::vector<double>> number_row(const toml::node& node) {
+  const auto* array = node.as_array();
+  if (array == nullptr) return std::nullopt;
+  std::vector<double> out;
+  for (const toml::node& e : *array) {
+    const std::optional<double> v = as_number(e);
+    if (!v || !std::isfinite(*v)) return std::nullopt;
+    out.push_back(*v);
+  }
+  return out;
+}
+
+}  // namespace
+
+bool TableReader::read_matrix(std::string_view key, Eigen::Index rows, Eigen::Index cols, Eigen::MatrixXd& out) const {
+  const toml::node* node = find(key);
+  if (node == nullptr) return false;
+  const auto* array = node->as_array();
+  const std::string wanted = "shape " + shape_text(rows, cols);
+  if (array == nullptr || array->empty()) {
+    reject(key, *node, wanted);
+    return false;
+  }
+  if (spec(key).rule.kind == Kind::kMatrixOrList && !array->front().is_array()) {
+    const auto diagonal = number_row(*node);
+    if (!diagonal || rows != cols || static_cast<Eigen::Index>(diagonal->size()) != rows) {
+      reject(key, *node, "a diagonal of " + std::to_string(rows) + " finite numbers, for " + wanted);
+      return false;
+    }
+    out = Eigen::Map<const Eigen::VectorXd>(diagonal->data(), rows).asDiagonal();
+    return true;
+  }
+  Eigen::MatrixXd m(rows, cols);
+  bool ok = static_cast<Eigen::Index>(array->size()) == rows;
+  for (Eigen::Index i = 0; ok && i < rows; ++i) {
+    const auto row = number_row(*array->get(static_cast<std::size_t>(i)));
+    ok = row && static_cast<Eigen::Index>(row->size()) == cols;
+    for (Eigen::Index j = 0; ok && j < cols; ++j) m(i, j) = (*row)[static_cast<std::size_t>(j)];
+  }
+  if (!ok) {
+    reject(key, *node, wanted + " (" + std::to_string(rows) + " rows of " + std::to_string(cols) + " finite numbers)");
+    return false;
+  }
+  out = std::move(m);
+  return true;
+}
+
+bool TableReader::read_poles(std::string_view key, std::size_t count, std::vector<std::complex<double>>& out) const {
+  const toml::node* node = find(key);
+  if (node == nullptr) return false;
+  const auto* array = node->as_array();
+  std::vector<std::complex<double>> poles;
+  bool ok = array != nullptr && array->size() == count;
+  for (std::size_t i = 0; ok && i < array->size(); ++i) {
+    const toml::node& e = *array->get(i);
+    if (const std::optional<double> v = as_number(e); v && std::isfinite(*v)) {
+      poles.emplace_back(*v, 0.0);
+    } else if (const auto pair = number_row(e); pair && pair->size() == 2) {
+      poles.emplace_back((*pair)[0], (*pair)[1]);
+    } else {
+      ok = false;
+    }
+  }
+  // Real gains need a conjugate-closed set: every complex pole's conjugate appears as often.
+  for (std::size_t i = 0; ok && i < poles.size(); ++i) {
+    const auto same = [&](std::complex<double> z) { return std::count(poles.begin(), poles.end(), z); };
+    ok = poles[i].imag() == 0.0 || same(poles[i]) == same(std::conj(poles[i]));
+  }
+  if (!ok) {
+    reject(key, *node, std::to_string(count) + " poles, complex ones as [re, im] in conjugate pairs");
+    return false;
+  }
+  out = std::move(poles);
+  return true;
+}
+
+bool TableReader::read_names(std::string_view key, std::vector<std::string>& out) const {
+  const toml::node* node = find(key);
+  if (node == nullptr) return false;
+  const auto* array = node->as_array();
+  const Rule& rule = spec(key).rule;
+  std::vector<std::string> names;
+  bool ok = array != nullptr && !array->empty();
+  for (std::size_t i = 0; ok && i < array->size(); ++i) {
+    const auto* s = array->get(i)->as_string();
+    ok = s != nullptr && (rule.accepts == nullptr || rule.accepts(s->get())) &&
+         std::find(names.begin(), names.end(), s->get()) == names.end();
+    if (ok) names.push_back(s->get());
+  }
+  if (!ok) {
+    reject(key, *node, "at least one name, each once");
+    return false;
+  }
+  out = std::move(names);
+  return true;
 }
 
 const toml::table* TableReader::read_table(std::string_view key, bool report_missing) const {

@@ -1,7 +1,9 @@
 #pragma once
 // The validator's machinery: a Diagnostics sink that collects every problem, and a TableReader
 // that checks one TOML table against its TableSpec. config_parse.cpp reads the sections with it.
+#include <Eigen/Core>
 #include <algorithm>
+#include <complex>
 #include <concepts>
 #include <cstdint>
 #include <filesystem>
@@ -133,6 +135,15 @@ class TableReader {
   }
 
   bool read(std::string_view key, std::string& out) const;
+
+  /// A kMatrix / kMatrixOrList key of exactly rows x cols (a list is the diagonal of a square one).
+  bool read_matrix(std::string_view key, Eigen::Index rows, Eigen::Index cols, Eigen::MatrixXd& out) const;
+
+  /// A kPoles key: count poles, complex ones as [re, im] and in conjugate pairs.
+  bool read_poles(std::string_view key, std::size_t count, std::vector<std::complex<double>>& out) const;
+
+  /// A kNameList key: distinct strings the rule accepts, at least one.
+  bool read_names(std::string_view key, std::vector<std::string>& out) const;
 
   /// A kChoice key into the enum whose TOML names are the rule's choices.
   template <typename E>

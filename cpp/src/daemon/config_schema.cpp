@@ -78,6 +78,8 @@ constexpr Rule string_of(bool (*accepts)(std::string_view), std::string_view for
 constexpr Rule choice(std::span<const std::string_view> names) {
   return {.kind = Kind::kChoice, .choices = names};
 }
+constexpr Rule matrix(std::string_view shape) { return {.kind = Kind::kMatrix, .form = shape}; }
+constexpr Rule matrix_or_list(std::string_view shape) { return {.kind = Kind::kMatrixOrList, .form = shape}; }
 
 // --- the schema ------------------------------------------------------------------------------
 
@@ -88,6 +90,8 @@ constexpr std::array kRootKeys{
     KeySpec{"buses", named_tables(), false, "CAN interfaces, one table per bus; the key is its name"},
     KeySpec{"joints", named_tables(), true,
             "joints, one table per joint; the key is its name, file order is the joint index"},
+    KeySpec{"groups", named_tables(), false,
+            "controllers of several joints, one table per group; the key is its name"},
 };
 
 constexpr std::array kLoopKeys{
@@ -141,10 +145,14 @@ constexpr std::array kJointKeys{
     KeySpec{"torque_limit", number_above(0, "[N m]"), true, "bound on |torque| commanded"},
     KeySpec{"initial_setpoint", {.kind = Kind::kHoldOrNumber, .unit = "[rad]", .form = "within position_limits"},
             false, "setpoint at enable: \"hold\" = the position measured at enable"},
-    KeySpec{"controller", table(), true, "the joint's controller"},
+    KeySpec{"controller", table(), false, "the joint's controller; not allowed when a group runs the joint",
+            "required unless the joint is in a group"},
     KeySpec{"trajectory", table(), false,
             "setpoint shaping: the client's position is a target reached within these limits",
             "none (setpoints used as sent)"},
+    KeySpec{"observer", table(), false,
+            "estimator of position and velocity in front of the controller",
+            "none (the controller sees the drive's values)"},
 };
 
 constexpr std::array kControllerKeys{
@@ -173,6 +181,43 @@ constexpr std::array kControllerKeys{
             "continuous joint: position errors wrapped to [-pi, pi] (angle wrap)"},
 };
 
+constexpr std::array kStateFeedbackKeys{
+    KeySpec{"type", choice(kControllerTypeNames), true,
+            "\"state_feedback\" = the given gain; \"lqr\" = gain of lqr(a, b, q, r); "
+            "\"place\" = gain placing the closed-loop poles of (a, b)"},
+    KeySpec{"gain", matrix("N rows of 2N, N = number of joints; x = [positions, velocities]"), false,
+            "K of tau = tau_ff + K (x_ref - x) (state_feedback: required)"},
+    KeySpec{"a", matrix("2N rows of 2N"), false, "continuous model x' = A x + B tau (lqr, place: required)"},
+    KeySpec{"b", matrix("2N rows of N"), false, "input matrix of the model (lqr, place: required)"},
+    KeySpec{"q", matrix_or_list("2N x 2N, or its diagonal of 2N entries, symmetric >= 0"), false,
+            "state weight (lqr: required)"},
+    KeySpec{"r", matrix_or_list("N x N, or its diagonal of N entries, symmetric > 0"), false,
+            "input weight (lqr: required)"},
+    KeySpec{"poles", {.kind = Kind::kPoles, .unit = "[1/s]", .form = "2N poles, complex ones in conjugate pairs"},
+            false, "closed-loop poles (place: required)"},
+};
+
+constexpr std::array kObserverKeys{
+    KeySpec{"type", choice(kObserverTypeNames), true,
+            "\"alpha_beta\" = steady-state alpha-beta tracker; \"kalman\" = Kalman filter on the "
+            "constant-velocity model (its gain converges from the prior)"},
+    KeySpec{"alpha", number_in(0, 2, ""), false,
+            "alpha_beta: position gain; with beta, replaces the gains from accel_std and resolution", "0 (derived)"},
+    KeySpec{"beta", number_in(0, 2, ""), false, "alpha_beta: velocity gain (beta/dt per sample)", "0 (derived)"},
+    KeySpec{"accel_std", number_above(0, "[rad/s^2]"), false,
+            "standard deviation of the white acceleration the model allows (process noise)"},
+    KeySpec{"resolution", number_at_least(0, "[rad]"), false,
+            "encoder resolution: measurement noise q^2/12; 0 = the drive protocol's position step"},
+};
+
+constexpr std::array kGroupKeys{
+    KeySpec{"joints",
+            {.kind = Kind::kNameList, .form = "names of joints defined in [joints], each in one group at most",
+             .accepts = plain_name},
+            true, "the joints the group's controller runs, in its order"},
+    KeySpec{"controller", table(), true, "the group's controller (type state_feedback, lqr or place)"},
+};
+
 constexpr std::array kTrajectoryKeys{
     KeySpec{"max_velocity", number_above(0, "[rad/s]"), true, "bound on the setpoint's |velocity|"},
     KeySpec{"max_acceleration", number_above(0, "[rad/s^2]"), true,
@@ -189,6 +234,18 @@ constexpr std::array kTables{
     TableSpec{"joints.<name>", "One table per joint, in joint-index order.", kJointKeys},
     TableSpec{"joints.<name>.controller", "The joint's controller; with type = \"pid\" a 2-DOF PID.",
               kControllerKeys},
+    TableSpec{"joints.<name>.observer",
+              "Optional. Each cycle the estimator takes the joint's newly measured position; the "
+              "controller then sees its position and velocity instead of the drive's.",
+              kObserverKeys},
+    TableSpec{"groups.<name>", "One table per group of joints run by one controller.", kGroupKeys},
+    TableSpec{"<controller>",
+              "`[joints.<name>.controller]` or `[groups.<name>.controller]` with type = "
+              "\"state_feedback\", \"lqr\" or \"place\": tau = tau_ff + K (x_ref - x) on "
+              "x = [q_1..q_N, qd_1..qd_N] of the N joints (N = 1 for a joint), clamped to each "
+              "joint's torque_limit. lqr and place compute K when the file is loaded, so an "
+              "unstabilizable model is reported with the offending eigenvalue.",
+              kStateFeedbackKeys},
     TableSpec{"joints.<name>.trajectory",
               "Optional. When present, each cycle a jerk-limited filter moves the joint's setpoint "
               "(position, velocity, acceleration) towards the client's position, which becomes a "
@@ -229,6 +286,10 @@ std::string describe_kind(const Rule& rule) {
     case Kind::kOctalMode: return "an octal string of 3 or 4 digits such as \"0660\", at most \"0777\"";
     case Kind::kNumberPair: return "[min, max]: two finite numbers with min < max";
     case Kind::kHoldOrNumber: return "\"hold\" or a number";
+    case Kind::kMatrix: return "an array of rows of finite numbers";
+    case Kind::kMatrixOrList: return "an array of rows of finite numbers, or one array of finite numbers";
+    case Kind::kPoles: return "an array of numbers or [re, im] pairs";
+    case Kind::kNameList: return "an array of strings";
   }
   return "?";
 }
@@ -254,7 +315,9 @@ const KeySpec& key_spec(const TableSpec& table, std::string_view name) {
 std::string describe(const Rule& rule) {
   std::string out = describe_kind(rule);
   if (!rule.form.empty()) {
-    const bool is_text = rule.kind == Kind::kString || rule.kind == Kind::kNamedTables;
+    const bool is_text = rule.kind == Kind::kString || rule.kind == Kind::kNamedTables ||
+                         rule.kind == Kind::kMatrix || rule.kind == Kind::kMatrixOrList || rule.kind == Kind::kPoles ||
+                         rule.kind == Kind::kNameList;
     out.append(is_text ? ": " : ", ").append(rule.form);
   }
   if (!rule.unit.empty()) out.append(" ").append(rule.unit);

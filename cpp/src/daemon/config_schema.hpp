@@ -22,6 +22,10 @@ enum class Kind : std::uint8_t {
   kOctalMode,      ///< permission bits as an octal string ("0660")
   kNumberPair,     ///< [min, max], min < max
   kHoldOrNumber,   ///< "hold" or a number
+  kMatrix,         ///< an array of rows, each an array of finite numbers (`form` gives the shape)
+  kMatrixOrList,   ///< a matrix, or an array of finite numbers meaning its diagonal
+  kPoles,          ///< an array of numbers or [re, im] pairs
+  kNameList,       ///< an array of distinct strings accepted by `accepts`
 };
 
 inline constexpr double kInf = std::numeric_limits<double>::infinity();

@@ -2,6 +2,7 @@
 
 #include "servoloop/can/socketcan_bus.hpp"
 #include "servoloop/control/pid_controller.hpp"
+#include "servoloop/control/state_feedback_controller.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/drivers/mit_drive.hpp"
@@ -28,7 +29,9 @@ std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint) {
   throw ConfigError("joints." + joint.name + ".protocol: unsupported");
 }
 
-std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, double rate_hz) {
+namespace {
+
+std::unique_ptr<control::Controller> make_pid(const JointConfig& joint, double rate_hz) {
   const PidConfig& c = joint.controller.pid;
   control::PidJointOptions o;
   o.kp = c.kp;
@@ -50,6 +53,27 @@ std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, d
   options.joints = {o};
   options.derivative_window = static_cast<Eigen::Index>(c.derivative_window);
   return std::make_unique<control::PidController>(options);
+}
+
+std::unique_ptr<control::Controller> make_state_feedback(const StateFeedbackConfig& c,
+                                                         std::vector<double> torque_limits_nm) {
+  return std::make_unique<control::StateFeedbackController>(c.gain, std::move(torque_limits_nm));
+}
+
+}  // namespace
+
+std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, double rate_hz) {
+  if (joint.controller.type == ControllerType::kPid) return make_pid(joint, rate_hz);
+  return make_state_feedback(joint.controller.state_feedback, {joint.torque_limit_nm});
+}
+
+std::unique_ptr<control::Controller> make_group_controller(const GroupConfig& group, const Config& config) {
+  std::vector<double> limits;
+  for (const std::size_t i : group.indices) limits.push_back(config.joints[i].torque_limit_nm);
+  if (group.controller.type == ControllerType::kPid) {
+    throw ConfigError("groups." + group.name + ".controller: a group cannot run a pid controller");
+  }
+  return make_state_feedback(group.controller.state_feedback, std::move(limits));
 }
 
 std::optional<control::MotionLimits> setpoint_limits(const JointConfig& joint) {

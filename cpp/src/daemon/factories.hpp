@@ -17,8 +17,11 @@ std::unique_ptr<can::Bus> make_bus(const BusConfig& bus);
 /// The drive for a joint's protocol, node id and model.
 std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint);
 
-/// The joint's controller, running at rate_hz.
+/// The joint's own controller, running at rate_hz.
 std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, double rate_hz);
+
+/// The controller of a group of joints (config.joints[group.indices[k]] is its k-th joint).
+std::unique_ptr<control::Controller> make_group_controller(const GroupConfig& group, const Config& config);
 
 /// Limits of the joint's setpoint shaper (rt::LoopJoint::setpoint_limits), none without a
 /// [joints.<name>.trajectory] table.

@@ -8,6 +8,7 @@
 #include <cstring>
 #include <thread>
 
+#include "estimators.hpp"
 #include "factories.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
@@ -52,9 +53,16 @@ Runtime::Runtime(Config config) : config_(std::move(config)) {
     lj.torque_limit_nm = j.torque_limit_nm;
     lj.limits = {j.position_min_rad, j.position_max_rad, j.velocity_limit_rad_s};
     lj.setpoint_limits = setpoint_limits(j);
+    estimators_.push_back(make_estimator(j, config_.loop.rate_hz));
+    lj.estimator = estimators_.back().get();
     joints.push_back(lj);
+    if (!j.group.empty()) continue;
     controllers_.push_back(make_controller(j, config_.loop.rate_hz));
     groups.push_back({controllers_.back().get(), {i}});
+  }
+  for (const GroupConfig& g : config_.groups) {
+    controllers_.push_back(make_group_controller(g, config_));
+    groups.push_back({controllers_.back().get(), g.indices});
   }
   rt::LoopParams lp;
   lp.rate_hz = config_.loop.rate_hz;

@@ -125,6 +125,16 @@ KalmanFilter::KalmanFilter(Matrix A, Matrix B, Matrix C, Matrix Q, Matrix R, Vec
   detail::require_shape(R_, C_.rows(), C_.rows(), "R");
   detail::require_symmetric(core_.P, "P0");
   detail::require_shape(core_.P, A_.rows(), A_.rows(), "P0");
+  P0_ = core_.P;
+}
+
+void KalmanFilter::reset(const VectorRef& x0) noexcept {
+  if (!detail::usable(x0, A_.rows())) {
+    ++rejected_;
+    return;
+  }
+  core_.x = x0;
+  core_.P = P0_;
 }
 
 bool KalmanFilter::predict(const VectorRef& u) noexcept {

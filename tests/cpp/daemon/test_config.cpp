@@ -540,7 +540,7 @@ TEST(ConfigJson, NormalizedDocumentMirrorsTheSchema) {
   EXPECT_NE(json.find(R"("mode":"0660")"), std::string::npos) << json;
   EXPECT_NE(json.find(R"("csv":null)"), std::string::npos) << json;
   EXPECT_NE(json.find(R"("c":0.0,"derivative_window":3,"torque_rate_limit":null,"deadband":0.0,)"
-                      R"("continuous":false},"trajectory":null})"),
+                      R"("continuous":false},"trajectory":null,"observer":null,"group":null})"),
             std::string::npos)
       << json;
   const std::string shaped = to_json(
@@ -584,7 +584,8 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
     }
     return nullptr;
   };
-  ASSERT_EQ(keys.size(), 5u + 6u + 2u + 3u + 2u + 10u + 15u + 3u);
+  // root, loop, socket, telemetry, bus, joint, pid, observer, group, state feedback, trajectory
+  ASSERT_EQ(keys.size(), 6u + 6u + 2u + 3u + 2u + 11u + 15u + 5u + 2u + 7u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

@@ -3,7 +3,9 @@
 // pass that reports every problem at once, so a user fixes a file in one round trip instead of
 // one error per restart. docs/config.md is the reference; its key table is generated from the
 // same schema the validator uses (config_reference_markdown()).
+#include <Eigen/Core>
 #include <array>
+#include <complex>
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -23,10 +25,15 @@ enum class Protocol : std::uint8_t { kMit };
 /// TOML spelling of each Protocol, indexed by its value.
 inline constexpr std::array<std::string_view, 1> kProtocolNames{"mit"};
 
-/// Controller kind of a joint (value of `joints.<name>.controller.type`).
-enum class ControllerType : std::uint8_t { kPid };
+/// Controller kind of a joint or group (value of `controller.type`).
+enum class ControllerType : std::uint8_t { kPid, kStateFeedback, kLqr, kPlace };
 /// TOML spelling of each ControllerType, indexed by its value.
-inline constexpr std::array<std::string_view, 1> kControllerTypeNames{"pid"};
+inline constexpr std::array<std::string_view, 4> kControllerTypeNames{"pid", "state_feedback", "lqr", "place"};
+
+/// Estimator in front of a joint's controller (value of `joints.<name>.observer.type`).
+enum class ObserverType : std::uint8_t { kAlphaBeta, kKalman };
+/// TOML spelling of each ObserverType, indexed by its value.
+inline constexpr std::array<std::string_view, 2> kObserverTypeNames{"alpha_beta", "kalman"};
 
 // The PID options are control::'s own enums (parse/to_string in control/pid.hpp), so the config
 // and the controller cannot disagree on what a choice means.
@@ -42,6 +49,7 @@ inline constexpr std::array<std::string_view, 3> kAntiWindupNames{"none", "clamp
 /// TOML spelling of an enum value ("mit", "pid", "measured", "clamp", ...).
 std::string_view to_string(Protocol value) noexcept;
 std::string_view to_string(ControllerType value) noexcept;
+std::string_view to_string(ObserverType value) noexcept;
 using control::to_string;  // DerivativeMode, AntiWindup
 
 /// `[loop]`: the control thread.
@@ -104,10 +112,33 @@ struct TrajectoryConfig {
   double max_jerk = 0.0;          ///< [rad/s^3]
 };
 
-/// `[joints.<name>.controller]`.
+/// A state-feedback controller (type "state_feedback", "lqr" or "place") of N joints on the
+/// state x = [q_1..q_N, qd_1..qd_N]: tau = tau_ff + K (x_ref - x). lqr and place design K at
+/// load time from the continuous model x' = A x + B tau, so a bad design is a config error.
+struct StateFeedbackConfig {
+  Eigen::MatrixXd gain;    ///< K, N x 2N [N m/rad | N m s/rad]: given, or the design's result
+  Eigen::MatrixXd a;       ///< A, 2N x 2N (lqr, place)
+  Eigen::MatrixXd b;       ///< B, 2N x N (lqr, place)
+  Eigen::MatrixXd q;       ///< state weight, 2N x 2N (lqr)
+  Eigen::MatrixXd r;       ///< input weight, N x N (lqr)
+  std::vector<std::complex<double>> poles;  ///< closed-loop poles [1/s] (place)
+};
+
+/// `[joints.<name>.controller]` or `[groups.<name>.controller]`.
 struct ControllerConfig {
-  ControllerType type = ControllerType::kPid;  ///< which controller runs the joint
+  ControllerType type = ControllerType::kPid;  ///< which controller runs the joint(s)
   PidConfig pid;                               ///< gains when type == kPid
+  StateFeedbackConfig state_feedback;          ///< when type is state_feedback, lqr or place
+};
+
+/// `[joints.<name>.observer]`: position and velocity estimated from the measured position, and
+/// fed to the controller instead of the drive's own values.
+struct ObserverConfig {
+  ObserverType type = ObserverType::kAlphaBeta;
+  double alpha = 0.0;        ///< alpha_beta: position gain; 0 = from accel_std and resolution
+  double beta = 0.0;         ///< alpha_beta: velocity gain; 0 = from accel_std and resolution
+  double accel_std = 100.0;  ///< white acceleration noise [rad/s^2] the model allows
+  double resolution = 0.0;   ///< encoder resolution [rad] (quantization noise q^2/12); 0 = the drive's
 };
 
 /// `[joints.<name>]`: one actuated joint, one drive.
@@ -122,8 +153,18 @@ struct JointConfig {
   double velocity_limit_rad_s = 50.0; ///< |velocity| limit [rad/s]
   double torque_limit_nm = 0.0;       ///< |torque| limit [N m] (required in the file)
   std::optional<double> initial_setpoint_rad;  ///< [rad]; none = hold the position at enable
-  ControllerConfig controller;                 ///< the joint's controller
+  ControllerConfig controller;                 ///< the joint's controller (unused when in a group)
   std::optional<TrajectoryConfig> trajectory;  ///< none = setpoints are used as sent
+  std::optional<ObserverConfig> observer;      ///< none = the controller sees the drive's values
+  std::string group;                           ///< the group whose controller runs it; empty = own
+};
+
+/// `[groups.<name>]`: one controller for several joints (state feedback across joints).
+struct GroupConfig {
+  std::string name;                  ///< the table key
+  std::vector<std::string> joints;   ///< member joints, in the controller's order
+  std::vector<std::size_t> indices;  ///< their joint indices
+  ControllerConfig controller;       ///< the group's controller (not "pid")
 };
 
 /// A whole, validated configuration.
@@ -134,6 +175,7 @@ struct Config {
   TelemetryConfig telemetry;
   std::vector<BusConfig> buses;       ///< in file order
   std::vector<JointConfig> joints;    ///< in file order; the position is the joint index
+  std::vector<GroupConfig> groups;    ///< in file order
   /// Legal but suspicious settings ("FILE:LINE:COL: key.path: message"), for the daemon to log.
   std::vector<std::string> warnings;
 

@@ -62,6 +62,7 @@ class Runtime {
   std::vector<std::unique_ptr<can::Bus>> buses_;
   std::vector<std::unique_ptr<drivers::Drive>> drives_;
   std::vector<std::unique_ptr<control::Controller>> controllers_;
+  std::vector<std::unique_ptr<rt::JointEstimator>> estimators_;  // per joint; nullptr = none
   std::unique_ptr<rt::ControlLoop> loop_;
   RealtimeReport realtime_;
   pthread_t thread_{};

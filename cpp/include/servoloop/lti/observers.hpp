@@ -65,6 +65,8 @@ class KalmanFilter {
   bool predict(const VectorRef& u) noexcept;
   /// Measurement update with y; K is the gain used.
   bool update(const VectorRef& y) noexcept;
+  /// Restart from the prior (x0, P0) given at construction, centred on x0 (same size as x).
+  void reset(const VectorRef& x0) noexcept;
   const Vector& x() const noexcept { return core_.x; }
   const Matrix& P() const noexcept { return core_.P; }
   const Matrix& K() const noexcept { return core_.K; }
@@ -73,6 +75,7 @@ class KalmanFilter {
  private:
   Matrix A_, B_, C_, Q_, R_;
   detail::KalmanCore core_;
+  Matrix P0_;
   std::uint64_t rejected_ = 0;
 };
 
