@@ -27,11 +27,27 @@ inline std::size_t to_linux(const Frame& f, canfd_frame& out) noexcept {
 /// What a received kernel frame turned out to be.
 enum class Decoded { kFrame, kErrorFrame, kInvalid };
 
-/// Decode nbytes of in into out (timestamp untouched).
+/// Copy in's payload and zero the rest, so a reused slot holds no bytes of an earlier frame
+/// (loggers copy it whole). len must be checked already.
+inline void copy_payload(const canfd_frame& in, Frame& out) noexcept {
+  out.len = in.len;
+  std::memcpy(out.data.data(), in.data, in.len);
+  std::memset(out.data.data() + in.len, 0, kMaxFdData - in.len);
+}
+
+/// Decode nbytes of in into out (timestamp untouched); an error frame fills out with
+/// Frame::error set and the CAN_ERR_* classes as id.
 inline Decoded from_linux(const canfd_frame& in, std::size_t nbytes, Frame& out) noexcept {
   const bool fd = nbytes == CANFD_MTU;
   if (!fd && nbytes != CAN_MTU) return Decoded::kInvalid;
-  if ((in.can_id & CAN_ERR_FLAG) != 0) return Decoded::kErrorFrame;
+  out.error = (in.can_id & CAN_ERR_FLAG) != 0;
+  if (out.error) {  // the kernel sends them as classic frames of up to 8 bytes
+    if (fd || in.len > kMaxClassicData) return Decoded::kInvalid;
+    out.id = in.can_id & CAN_ERR_MASK;
+    out.extended = out.rtr = out.fd = out.brs = out.esi = false;
+    copy_payload(in, out);
+    return Decoded::kErrorFrame;
+  }
   out.extended = (in.can_id & CAN_EFF_FLAG) != 0;
   out.id = in.can_id & (out.extended ? CAN_EFF_MASK : CAN_SFF_MASK);
   out.fd = fd;
@@ -40,9 +56,7 @@ inline Decoded from_linux(const canfd_frame& in, std::size_t nbytes, Frame& out)
   out.esi = fd && (in.flags & CANFD_ESI) != 0;
   out.len = in.len;
   if (fd ? !is_valid_fd_length(in.len) : in.len > kMaxClassicData) return Decoded::kInvalid;
-  std::memcpy(out.data.data(), in.data, in.len);
-  // Zero the rest so a reused slot holds no bytes of an earlier frame (loggers copy it whole).
-  std::memset(out.data.data() + in.len, 0, kMaxFdData - in.len);
+  copy_payload(in, out);
   return Decoded::kFrame;
 }
 

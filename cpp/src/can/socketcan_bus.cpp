@@ -21,6 +21,7 @@
 
 #include "can/filter_check.hpp"
 #include "can/linux_frame.hpp"
+#include "servoloop/can/error_frame.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
 
@@ -198,7 +199,8 @@ void configure(int fd, const SocketCanOptions& o, std::string_view iface) {
   set_option(fd, SOL_CAN_RAW, CAN_RAW_RECV_OWN_MSGS, o.receive_own ? 1 : 0,
              "CAN_RAW_RECV_OWN_MSGS", iface);
   set_filters(fd, o.filters, iface);
-  // Error frames are received so that they can be counted (rx_error_frames).
+  // Every error class: bus-off, controller states and overflows, restarts, lost arbitration,
+  // TX timeouts, protocol and transceiver errors, ACK, bus errors (decoded into health()).
   const can_err_mask_t err_mask = CAN_ERR_MASK;
   set_option(fd, SOL_CAN_RAW, CAN_RAW_ERR_FILTER, err_mask, "CAN_RAW_ERR_FILTER", iface);
   if (o.rcvbuf_bytes > 0) set_option(fd, SOL_SOCKET, SO_RCVBUF, o.rcvbuf_bytes, "SO_RCVBUF", iface);
@@ -222,21 +224,44 @@ void bind_to(int fd, unsigned index, std::string_view iface) {
 
 bool would_block(int err) noexcept { return err == ENOBUFS || err == EAGAIN || err == EWOULDBLOCK; }
 
+void require_up(int fd, std::string_view iface) {
+  ifreq req{};
+  iface.copy(req.ifr_name, IFNAMSIZ - 1);
+  if (::ioctl(fd, SIOCGIFFLAGS, &req) < 0) {
+    throw CanError("cannot read the flags of " + quoted(iface) + ": " + errno_text(errno));
+  }
+  if ((req.ifr_flags & IFF_UP) == 0) {
+    throw CanError("CAN interface " + quoted(iface) + " is down; bring it up (`ip link set " +
+                   std::string(iface) + " up`, for real hardware with its bitrate)");
+  }
+}
+
+/// A configured CAN_RAW socket bound to iface; throws CanError saying what failed and the fix.
+int open_bound_socket(std::string_view iface, const SocketCanOptions& options, bool must_be_up) {
+  // The socket opens before the name is looked up: on a kernel without CAN that is the error
+  // worth reporting, not the (then inevitably) missing interface.
+  FdGuard guard(open_raw_socket(iface));
+  const unsigned index = interface_index(iface);
+  if (must_be_up) require_up(guard.get(), iface);
+  configure(guard.get(), options, iface);
+  bind_to(guard.get(), index, iface);
+  return guard.release();
+}
+
+void close_fd(int fd) noexcept {
+  if (fd >= 0) ::close(fd);
+}
+
 }  // namespace
 
 SocketCanBus::SocketCanBus(std::string_view interface, SocketCanOptions options)
-    : fd_mode_(options.fd), interface_(interface) {
-  if (options.max_batch == 0) {
+    : fd_mode_(options.fd), interface_(interface), options_(std::move(options)) {
+  if (options_.max_batch == 0) {
     throw CanError("SocketCanBus " + quoted(interface) + ": max_batch must be at least 1");
   }
   check_interface_name(interface);
-  // The socket opens before the name is looked up: on a kernel without CAN that is the error
-  // worth reporting, not the (then inevitably) missing interface.
-  FdGuard guard(open_raw_socket(interface));
-  const unsigned index = interface_index(interface);
-  configure(guard.get(), options, interface);
-  bind_to(guard.get(), index, interface);
-  buffers_ = std::make_unique<detail::SocketBuffers>(options.max_batch);
+  FdGuard guard(open_bound_socket(interface, options_, /*must_be_up=*/false));
+  buffers_ = std::make_unique<detail::SocketBuffers>(options_.max_batch);
   fd_ = guard.release();
 }
 
@@ -246,6 +271,10 @@ SocketCanBus::SocketCanBus(SocketCanBus&& other) noexcept
     : fd_(std::exchange(other.fd_, -1)),
       fd_mode_(other.fd_mode_),
       interface_(std::move(other.interface_)),
+      options_(std::move(other.options_)),
+      health_(other.health_),
+      shared_state_(other.shared_state_.load()),
+      pending_fd_(other.pending_fd_.exchange(-1)),
       buffers_(std::move(other.buffers_)),
       last_error_(other.last_error_) {
   counters_.assign(other.counters_.snapshot());
@@ -257,6 +286,9 @@ SocketCanBus& SocketCanBus::operator=(SocketCanBus&& other) noexcept {
     fd_ = std::exchange(other.fd_, -1);
     fd_mode_ = other.fd_mode_;
     interface_ = std::move(other.interface_);
+    options_ = std::move(other.options_);
+    set_health(other.health_);
+    pending_fd_.store(other.pending_fd_.exchange(-1));
     buffers_ = std::move(other.buffers_);
     last_error_ = other.last_error_;
     counters_.assign(other.counters_.snapshot());
@@ -265,8 +297,38 @@ SocketCanBus& SocketCanBus::operator=(SocketCanBus&& other) noexcept {
 }
 
 void SocketCanBus::close() noexcept {
-  if (fd_ >= 0) ::close(fd_);
+  close_fd(fd_);
+  close_fd(pending_fd_.exchange(-1));
   fd_ = -1;
+}
+
+void SocketCanBus::set_health(const BusHealth& h) noexcept {
+  health_ = h;
+  shared_state_.store(h.state, std::memory_order_release);
+}
+
+bool SocketCanBus::needs_reopen() const noexcept {
+  return shared_state_.load(std::memory_order_acquire) == BusState::kDown &&
+         pending_fd_.load(std::memory_order_acquire) < 0;
+}
+
+void SocketCanBus::reopen() {
+  const int fd = open_bound_socket(interface_, options_, /*must_be_up=*/true);
+  close_fd(pending_fd_.exchange(fd, std::memory_order_acq_rel));  // a newer socket wins
+}
+
+void SocketCanBus::adopt_reopened() noexcept {
+  if (pending_fd_.load(std::memory_order_relaxed) < 0) return;  // the common case: one load
+  const int fd = pending_fd_.exchange(-1, std::memory_order_acq_rel);
+  if (fd < 0) return;
+  close_fd(fd_);
+  fd_ = fd;
+  set_health(mark_reopened(health_));
+}
+
+void SocketCanBus::note_socket_error(int err) noexcept {
+  last_error_ = err;
+  if (is_adapter_gone(err) && health_.state != BusState::kDown) set_health(mark_down(health_, err));
 }
 
 bool SocketCanBus::admits(const Frame& frame) const noexcept {
@@ -293,7 +355,7 @@ BusCounters SocketCanBus::counters() const noexcept {
 }
 
 SendStatus SocketCanBus::classify_send_error(int err) noexcept {
-  last_error_ = err;
+  note_socket_error(err);
   if (would_block(err)) {
     Counters::add(counters_.tx_would_block);
     return SendStatus::kWouldBlock;
@@ -307,6 +369,7 @@ SendStatus SocketCanBus::classify_send_error(int err) noexcept {
 }
 
 SendStatus SocketCanBus::send(const Frame& frame) noexcept {
+  adopt_reopened();
   if (!admits(frame)) return refuse_invalid();
   canfd_frame buf;
   const std::size_t size = detail::to_linux(frame, buf);
@@ -319,6 +382,7 @@ SendStatus SocketCanBus::send(const Frame& frame) noexcept {
 }
 
 std::size_t SocketCanBus::send_batch(std::span<const Frame> frames) noexcept {
+  adopt_reopened();
   if (!buffers_) return 0;
   detail::MessageBatch& tx = buffers_->tx;
   std::size_t sent = 0;
@@ -367,12 +431,16 @@ bool SocketCanBus::decode_received(std::size_t i, std::size_t nbytes, Frame& out
   const auto decoded = (hdr.msg_flags & MSG_TRUNC) != 0
                            ? detail::Decoded::kInvalid
                            : detail::from_linux(buffers_->rx.frames[i], nbytes, out);
-  if (decoded == detail::Decoded::kErrorFrame) Counters::add(counters_.rx_error_frames);
+  if (decoded == detail::Decoded::kErrorFrame) {
+    Counters::add(counters_.rx_error_frames);
+    if (const auto e = decode_error_frame(out)) set_health(update_health(health_, *e));
+  }
   if (decoded == detail::Decoded::kInvalid) Counters::add(counters_.rx_invalid);
   return decoded == detail::Decoded::kFrame;
 }
 
 std::size_t SocketCanBus::receive(std::span<Frame> out) noexcept {
+  adopt_reopened();
   if (fd_ < 0 || !buffers_) return 0;
   detail::MessageBatch& rx = buffers_->rx;
   std::size_t n = 0;
@@ -386,7 +454,7 @@ std::size_t SocketCanBus::receive(std::span<Frame> out) noexcept {
     const int r = ::recvmmsg(fd_, rx.msgs.data(), static_cast<unsigned>(want), MSG_DONTWAIT, nullptr);
     if (r < 0) {
       if (!would_block(errno) && errno != EINTR) {
-        last_error_ = errno;
+        note_socket_error(errno);
         Counters::add(counters_.rx_errors);
       }
       break;

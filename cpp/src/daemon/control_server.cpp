@@ -94,8 +94,19 @@ static json status_json(Runtime& runtime) {
   if (s.fault.reason != rt::FaultReason::kNone) {
     fault = {{"reason", std::string(rt::to_string(s.fault.reason))},
              {"joint", s.fault.joint >= 0 ? json(cfg.joints[static_cast<std::size_t>(s.fault.joint)].name) : json(nullptr)},
+             {"bus", s.fault.bus >= 0 ? json(cfg.buses[static_cast<std::size_t>(s.fault.bus)].name) : json(nullptr)},
              {"cycle", s.fault.cycle},
              {"value", s.fault.value}};
+  }
+  json buses = json::array();
+  for (std::size_t b = 0; b < s.bus_count && b < cfg.buses.size(); ++b) {
+    const rt::LoopBusStatus& bs = s.buses[b];
+    buses.push_back({{"name", cfg.buses[b].name}, {"state", std::string(can::to_string(bs.health.state))},
+                     {"tx_error_count", bs.health.tx_error_count}, {"rx_error_count", bs.health.rx_error_count},
+                     {"error_frames", bs.health.error_frames}, {"bus_off_count", bs.health.bus_off_count},
+                     {"restart_count", bs.health.restart_count}, {"reopen_count", bs.health.reopen_count},
+                     {"tx_dropped", bs.tx_dropped}, {"refused_cycles", bs.refused_cycles},
+                     {"sync_frames", bs.sync_frames}, {"reinits", bs.reinits}, {"reinit_pending", bs.reinit_pending}});
   }
   const RealtimeReport& rtr = runtime.realtime();
   return {{"ok", true},
@@ -104,6 +115,7 @@ static json status_json(Runtime& runtime) {
           {"rate_hz", cfg.loop.rate_hz},
           {"fault", fault},
           {"joints", joints},
+          {"buses", buses},
           {"timing", {{"overruns", s.overruns}, {"wake_latency", duration_json(s.wake_latency)},
                       {"compute", duration_json(s.compute)}}},
           {"counters", {{"rx_frames", s.rx_frames}, {"rx_unrouted", s.rx_unrouted},

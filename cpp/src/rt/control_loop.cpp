@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
@@ -18,6 +19,23 @@ std::vector<JointLimits> limits_of(const std::vector<LoopJoint>& joints) {
   out.reserve(joints.size());
   for (const auto& j : joints) out.push_back(j.limits);
   return out;
+}
+
+void check_bus_options(const std::vector<LoopBusOptions>& options, std::size_t bus_count) {
+  if (bus_count > kMaxLoopBuses) {
+    throw ConfigError("ControlLoop: at most " + std::to_string(kMaxLoopBuses) + " buses, got " +
+                      std::to_string(bus_count));
+  }
+  if (options.size() > bus_count) {
+    throw ConfigError("ControlLoop: options for " + std::to_string(options.size()) + " buses, but the loop has " +
+                      std::to_string(bus_count));
+  }
+  for (std::size_t b = 0; b < options.size(); ++b) {
+    if (options[b].sync_id > can::kMaxStandardId) {
+      throw ConfigError("ControlLoop: bus " + std::to_string(b) + " sync_id " + std::to_string(options[b].sync_id) +
+                        " is not a standard CAN id (0..2047; CANopen uses 128 = 0x080)");
+    }
+  }
 }
 
 double clamp_torque(double tau, double limit) noexcept {
@@ -39,6 +57,8 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
   if (!(params.rate_hz > 0.0)) throw Error("ControlLoop: rate_hz must be > 0");
   if (joints_.size() > kMaxLoopJoints) throw Error("ControlLoop: at most 16 joints");
   if (params_.telemetry_decimation == 0) params_.telemetry_decimation = 1;
+  check_bus_options(params_.buses, buses_.size());
+  params_.buses.resize(buses_.size());
   std::vector<bool> owned(joints_.size(), false);
   std::size_t largest_group = 0;
   for (const auto& g : groups_) {
@@ -57,8 +77,7 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
     frames_per_bus += j.drive->max_frames_per_call();
   }
   rx_.resize(kRxBatch);
-  tx_.assign(buses_.size(), std::vector<can::Frame>(std::max<std::size_t>(frames_per_bus, 1)));
-  tx_count_.assign(buses_.size(), 0);
+  tx_.assign(buses_.size(), std::vector<can::Frame>(frames_per_bus + 1));  // + a SYNC
   observations_.resize(joints_.size());
   group_states_.resize(largest_group);
   group_setpoints_.resize(largest_group);
@@ -70,6 +89,9 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
     if (joints_[i].setpoint_limits) shapers_[i].emplace(*joints_[i].setpoint_limits, dt_s);
   }
   estimated_count_.assign(joints_.size(), 0);
+  bus_status_.resize(buses_.size());
+  bus_observations_.resize(buses_.size());
+  for (std::size_t b = 0; b < buses_.size(); ++b) bus_status_[b].health = buses_[b]->health();
 }
 
 // Controllers restart, and shaped setpoints and estimators restart at rest where each joint is
@@ -153,7 +175,23 @@ void ControlLoop::read_feedback() noexcept {
   }
 }
 
+// A restart or reopen since the last look means the drives on that bus may have dropped out of
+// their enabled state (bus-off stops a node; a replugged adapter may power-cycle them).
+void ControlLoop::observe_buses() noexcept {
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    LoopBusStatus& s = bus_status_[b];
+    const can::BusHealth h = buses_[b]->health();
+    if (h.restart_count != s.health.restart_count || h.reopen_count != s.health.reopen_count) {
+      s.reinit_pending = true;
+    }
+    s.health = h;
+    bus_observations_[b] = {h.state, s.refused_cycles, h.down_errno};
+  }
+}
+
 void ControlLoop::supervise(bool overran) noexcept {
+  const bool armed = state_ == LoopState::kRunning || state_ == LoopState::kFault;
+  if (armed) supervisor_.check_buses(cycle_, bus_observations_);
   if (reset_requested_.exchange(false, std::memory_order_acq_rel) && supervisor_.faulted()) {
     if (supervisor_.reset()) {
       reset_controllers();
@@ -165,9 +203,7 @@ void ControlLoop::supervise(bool overran) noexcept {
     observations_[i] = {d.feedback_count(), d.state().position_rad, d.state().velocity_rad_s,
                         d.state().error_code};
   }
-  if (state_ == LoopState::kRunning || state_ == LoopState::kFault) {
-    if (!supervisor_.check(cycle_, observations_, overran)) state_ = LoopState::kFault;
-  }
+  if (armed && !supervisor_.check(cycle_, observations_, overran)) state_ = LoopState::kFault;
 }
 
 void ControlLoop::compute_commands() noexcept {
@@ -191,18 +227,38 @@ void ControlLoop::compute_commands() noexcept {
 }
 
 void ControlLoop::write_commands() noexcept {
-  std::fill(tx_count_.begin(), tx_count_.end(), 0);
+  for (std::size_t b = 0; b < buses_.size(); ++b) write_bus(b);
+}
+
+// One batch per bus: every drive's frames, then the SYNC. What the bus refuses is dropped and
+// counted, never kept: the next cycle encodes fresh commands from the latest setpoints.
+void ControlLoop::write_bus(std::size_t b) noexcept {
+  LoopBusStatus& s = bus_status_[b];
+  const bool enable = s.reinit_pending && state_ == LoopState::kRunning;
+  const std::span<can::Frame> frames(tx_[b]);
+  std::size_t n = 0;
   for (std::size_t i = 0; i < joints_.size(); ++i) {
-    const std::size_t b = joints_[i].bus;
-    auto& frames = tx_[b];
-    tx_count_[b] += joints_[i].drive->encode_command(
-        commands_[i], std::span<can::Frame>(frames).subspan(tx_count_[b]));
+    if (joints_[i].bus != b) continue;
+    drivers::Drive& d = *joints_[i].drive;
+    n += enable ? d.encode_enable(frames.subspan(n)) : d.encode_command(commands_[i], frames.subspan(n));
   }
-  for (std::size_t b = 0; b < buses_.size(); ++b) {
-    const std::size_t sent = buses_[b]->send_batch({tx_[b].data(), tx_count_[b]});
-    tx_frames_ += sent;
-    tx_failed_ += tx_count_[b] - sent;
+  const LoopBusOptions& o = params_.buses[b];
+  if (o.send_sync) frames[n++] = can::Frame::classic(o.sync_id, {});
+  const std::size_t sent = buses_[b]->send_batch(frames.first(n));
+  tx_frames_ += sent;
+  tx_failed_ += n - sent;
+  if (sent == n) {
+    s.refused_cycles = 0;
+    if (o.send_sync) ++s.sync_frames;
+    if (enable) {
+      s.reinit_pending = false;
+      ++s.reinits;
+    }
+    return;
   }
+  s.tx_dropped += n - sent;
+  // A bus that is down is its own fault (kBusDown); only a bus that is there refuses sends.
+  if (buses_[b]->health().state != can::BusState::kDown) ++s.refused_cycles;
 }
 
 void ControlLoop::publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::int64_t compute_ns) noexcept {
@@ -230,6 +286,8 @@ void ControlLoop::publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::i
   status_scratch_.tx_frames = tx_frames_;
   status_scratch_.tx_failed = tx_failed_;
   status_scratch_.telemetry_dropped = telemetry_.dropped();
+  status_scratch_.bus_count = static_cast<std::uint8_t>(buses_.size());
+  std::copy(bus_status_.begin(), bus_status_.end(), status_scratch_.buses.begin());
   if (cycle_ % kStatusEvery == 0) {
     status_scratch_.wake_latency = DurationSummary::of(wake_stats_);
     status_scratch_.compute = DurationSummary::of(compute_stats_);
@@ -241,6 +299,7 @@ void ControlLoop::cycle(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept
   const bool overran = wake_ns - deadline_ns > period_ns_;
   if (overran) ++overruns_;
   read_feedback();
+  observe_buses();
   supervise(overran);
   estimate();
   compute_commands();

@@ -1,5 +1,6 @@
 #include "servoloop/rt/supervisor.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 #include "servoloop/core/error.hpp"
@@ -15,6 +16,9 @@ std::string_view to_string(FaultReason r) noexcept {
     case FaultReason::kDriveError: return "drive_error";
     case FaultReason::kOverruns: return "overruns";
     case FaultReason::kBadFeedback: return "bad_feedback";
+    case FaultReason::kBusOff: return "bus_off";
+    case FaultReason::kBusDown: return "bus_down";
+    case FaultReason::kTxBlocked: return "tx_blocked";
   }
   return "unknown";
 }
@@ -33,9 +37,31 @@ void Supervisor::arm(std::span<const JointObservation> joints) noexcept {
   }
 }
 
-void Supervisor::latch(FaultReason r, std::int32_t joint, std::uint64_t cycle, double value) noexcept {
+void Supervisor::latch(FaultReason r, std::int32_t joint, std::uint64_t cycle, double value,
+                       std::int32_t bus) noexcept {
   if (faulted()) return;  // the first fault is the one that explains the stop
-  fault_ = Fault{r, joint, cycle, value};
+  fault_ = Fault{r, joint, cycle, value, bus};
+}
+
+bool Supervisor::bus_on_line(const BusObservation& b) const noexcept {
+  const bool blocked = params_.tx_blocked_cycles > 0 && b.refused_cycles >= params_.tx_blocked_cycles;
+  return b.state != can::BusState::kBusOff && b.state != can::BusState::kDown && !blocked;
+}
+
+void Supervisor::check_buses(std::uint64_t cycle, std::span<const BusObservation> buses) noexcept {
+  bus_count_ = std::min(buses.size(), kMaxBuses);
+  for (std::size_t i = 0; i < bus_count_; ++i) {
+    const BusObservation& b = buses[i];
+    buses_[i] = b;
+    const auto idx = static_cast<std::int32_t>(i);
+    if (b.state == can::BusState::kBusOff) {
+      latch(FaultReason::kBusOff, -1, cycle, 0.0, idx);
+    } else if (b.state == can::BusState::kDown) {
+      latch(FaultReason::kBusDown, -1, cycle, b.down_errno, idx);
+    } else if (!bus_on_line(b)) {
+      latch(FaultReason::kTxBlocked, -1, cycle, b.refused_cycles, idx);
+    }
+  }
 }
 
 bool Supervisor::check(std::uint64_t cycle, std::span<const JointObservation> joints,
@@ -72,6 +98,9 @@ bool Supervisor::check(std::uint64_t cycle, std::span<const JointObservation> jo
 bool Supervisor::reset() noexcept {
   for (std::size_t i = 0; i < n_; ++i) {
     if (age_[i] >= params_.watchdog_cycles) return false;
+  }
+  for (std::size_t i = 0; i < bus_count_; ++i) {
+    if (!bus_on_line(buses_[i])) return false;
   }
   fault_ = Fault{};
   consecutive_overruns_ = 0;

@@ -2,6 +2,7 @@
 // has no CAN); the vcan tests skip unless vcan0 exists, i.e. inside the vcan harness.
 #include <gtest/gtest.h>
 #include <linux/can.h>
+#include <linux/can/error.h>
 #include <net/if.h>
 #include <sys/socket.h>
 #include <unistd.h>
@@ -9,6 +10,8 @@
 #include <array>
 #include <chrono>
 #include <cstdint>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <optional>
@@ -237,26 +240,122 @@ TEST_F(VcanTest, ReceiveOwnAndLoopback) {
   EXPECT_TRUE(quiet(peer)) << "loopback=false: no local socket sees it";
 }
 
-TEST_F(VcanTest, ErrorFramesAreCountedAndDropped) {
+/// A plain CAN_RAW socket on iface: the independent writer of error frames (as a controller
+/// driver would deliver them) and of data frames.
+class RawSocket {
+ public:
+  explicit RawSocket(const char* iface) : fd_(::socket(PF_CAN, SOCK_RAW, CAN_RAW)) {
+    sockaddr_can addr{};
+    addr.can_family = AF_CAN;
+    addr.can_ifindex = static_cast<int>(if_nametoindex(iface));
+    ok_ = fd_ >= 0 && ::bind(fd_, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) == 0;
+  }
+  ~RawSocket() {
+    if (fd_ >= 0) ::close(fd_);
+  }
+  RawSocket(const RawSocket&) = delete;
+  RawSocket& operator=(const RawSocket&) = delete;
+  bool ok() const { return ok_; }
+  bool write(canid_t id, std::vector<std::uint8_t> data = {}) const {
+    can_frame f{};
+    f.can_id = id;
+    f.len = static_cast<__u8>(data.size());
+    std::memcpy(f.data, data.data(), data.size());
+    return ::write(fd_, &f, sizeof(f)) == static_cast<ssize_t>(sizeof(f));
+  }
+
+ private:
+  int fd_;
+  bool ok_ = false;
+};
+
+TEST_F(VcanTest, ErrorFramesAreDecodedIntoHealthAndDropped) {
   SocketCanBus rx("vcan0");
-  const int raw = ::socket(PF_CAN, SOCK_RAW, CAN_RAW);
-  ASSERT_GE(raw, 0);
-  sockaddr_can addr{};
-  addr.can_family = AF_CAN;
-  addr.can_ifindex = static_cast<int>(if_nametoindex("vcan0"));
-  ASSERT_EQ(::bind(raw, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)), 0);
-  can_frame err{};
-  err.can_id = CAN_ERR_FLAG | 0x004;  // CAN_ERR_CRTL
-  err.len = 8;
-  ASSERT_EQ(::write(raw, &err, sizeof(err)), static_cast<ssize_t>(sizeof(err)));
-  can_frame ok{};
-  ok.can_id = 0x55;
-  ASSERT_EQ(::write(raw, &ok, sizeof(ok)), static_cast<ssize_t>(sizeof(ok)));
-  ::close(raw);
-  const auto got = receive_n(rx, 1);
+  const RawSocket raw("vcan0");
+  ASSERT_TRUE(raw.ok());
+  EXPECT_EQ(rx.health().state, BusState::kOk);
+  // Passive with counters, then bus-off, then a data frame to know when all have arrived.
+  ASSERT_TRUE(raw.write(CAN_ERR_FLAG | CAN_ERR_CRTL | CAN_ERR_CNT, {0, CAN_ERR_CRTL_TX_PASSIVE, 0, 0, 0, 0, 135, 3}));
+  ASSERT_TRUE(raw.write(0x55));
+  auto got = receive_n(rx, 1);
   ASSERT_EQ(got.size(), 1u);
   EXPECT_EQ(got[0].id, 0x55u);
-  EXPECT_EQ(rx.counters().rx_error_frames, 1u);
+  EXPECT_FALSE(got[0].error);
+  EXPECT_EQ(rx.health().state, BusState::kPassive);
+  EXPECT_EQ(rx.health().tx_error_count, 135);
+  EXPECT_EQ(rx.health().rx_error_count, 3);
+  ASSERT_TRUE(raw.write(CAN_ERR_FLAG | CAN_ERR_BUSOFF, std::vector<std::uint8_t>(8, 0)));
+  ASSERT_TRUE(raw.write(0x56));
+  ASSERT_EQ(receive_n(rx, 1).size(), 1u);
+  EXPECT_EQ(rx.health().state, BusState::kBusOff);
+  EXPECT_EQ(rx.health().bus_off_count, 1u);
+  ASSERT_TRUE(raw.write(CAN_ERR_FLAG | CAN_ERR_RESTARTED, std::vector<std::uint8_t>(8, 0)));
+  ASSERT_TRUE(raw.write(0x57));
+  ASSERT_EQ(receive_n(rx, 1).size(), 1u);
+  EXPECT_EQ(rx.health().state, BusState::kOk);
+  EXPECT_EQ(rx.health().restart_count, 1u);
+  EXPECT_EQ(rx.counters().rx_error_frames, 3u);
+  EXPECT_EQ(rx.health().error_frames, 3u);
+  EXPECT_EQ(rx.counters().rx_frames, 3u) << "error frames never reach the caller";
+}
+
+/// Takes an interface down for a test and always brings it back up.
+class LinkDown {
+ public:
+  explicit LinkDown(std::string iface) : iface_(std::move(iface)) { set("down"); }
+  ~LinkDown() { up(); }
+  LinkDown(const LinkDown&) = delete;
+  LinkDown& operator=(const LinkDown&) = delete;
+  void up() {
+    if (down_) set("up");
+  }
+
+ private:
+  void set(const char* what) {
+    const std::string cmd = "ip link set " + iface_ + " " + what;
+    ASSERT_EQ(std::system(cmd.c_str()), 0) << cmd;
+    down_ = std::string(what) == "down";
+  }
+  std::string iface_;
+  bool down_ = false;
+};
+
+// vcan1 (tools/vcan-run --count 2), so that tests on vcan0 running meanwhile keep their link.
+TEST_F(VcanTest, InterfaceDownIsKDownAndReopenBringsTheBusBack) {
+  if (!fs::exists("/sys/class/net/vcan1")) GTEST_SKIP() << "needs vcan1 (tools/vcan-run --count 2)";
+  SocketCanBus bus("vcan1"), peer("vcan1");
+  const Frame f = sample_frames()[0];
+  ASSERT_EQ(bus.send(f), SendStatus::kOk);
+  ASSERT_EQ(receive_n(peer, 1).size(), 1u);
+  {
+    LinkDown link("vcan1");
+    EXPECT_EQ(bus.send(f), SendStatus::kError);
+    EXPECT_EQ(bus.last_error(), ENETDOWN);
+    EXPECT_EQ(bus.health().state, BusState::kDown);
+    EXPECT_EQ(bus.health().down_errno, ENETDOWN);
+    EXPECT_TRUE(bus.needs_reopen());
+    std::array<Frame, 4> out{};
+    EXPECT_EQ(peer.receive(out), 0u);
+    EXPECT_EQ(peer.health().state, BusState::kDown) << "the receive side learns it from the socket error";
+    try {
+      bus.reopen();
+      ADD_FAILURE() << "reopen() of a down interface must throw";
+    } catch (const CanError& e) {
+      EXPECT_NE(std::string(e.what()).find("is down"), std::string::npos) << e.what();
+      EXPECT_NE(std::string(e.what()).find("ip link set vcan1 up"), std::string::npos) << e.what();
+    }
+    link.up();
+    bus.reopen();
+    EXPECT_FALSE(bus.needs_reopen()) << "a reopened socket is waiting";
+    EXPECT_EQ(bus.health().state, BusState::kDown) << "until the owner's next call adopts it";
+    EXPECT_EQ(bus.send(f), SendStatus::kOk);
+    EXPECT_EQ(bus.health().state, BusState::kOk);
+    EXPECT_EQ(bus.health().reopen_count, 1u);
+  }
+  peer.reopen();
+  ASSERT_EQ(bus.send(f), SendStatus::kOk);
+  EXPECT_EQ(receive_n(peer, 1), std::vector<Frame>{f});
+  EXPECT_EQ(peer.health().state, BusState::kOk);
 }
 
 TEST_F(VcanTest, OverflowIsCounted) {

@@ -85,3 +85,61 @@ TEST(Supervisor, NonFiniteFeedbackDriveErrorAndOverruns) {
     EXPECT_EQ(sup.fault().reason, FaultReason::kOverruns);
   }
 }
+
+// --- buses -----------------------------------------------------------------------------------
+
+TEST(Supervisor, BusOffAndDownLatchWithTheBusIndex) {
+  using servoloop::can::BusState;
+  for (const auto& [state, reason] : {std::pair{BusState::kBusOff, FaultReason::kBusOff},
+                                      std::pair{BusState::kDown, FaultReason::kBusDown}}) {
+    Supervisor sup({.watchdog_cycles = 5}, two_joints());
+    std::vector<BusObservation> buses(2);
+    sup.check_buses(0, buses);
+    EXPECT_FALSE(sup.faulted());
+    buses[1] = {state, 0, 19};
+    sup.check_buses(3, buses);
+    ASSERT_TRUE(sup.faulted());
+    EXPECT_EQ(sup.fault().reason, reason);
+    EXPECT_EQ(sup.fault().bus, 1);
+    EXPECT_EQ(sup.fault().joint, -1);
+    EXPECT_EQ(sup.fault().cycle, 3u);
+    EXPECT_EQ(sup.fault().value, reason == FaultReason::kBusDown ? 19.0 : 0.0);
+    EXPECT_FALSE(sup.reset()) << "not while the bus is off line";
+    buses[1] = {};
+    sup.check_buses(4, buses);
+    EXPECT_TRUE(sup.reset());
+  }
+}
+
+TEST(Supervisor, WarningAndPassiveAreNoFault) {
+  Supervisor sup({}, two_joints());
+  std::vector<BusObservation> buses{{servoloop::can::BusState::kWarning, 0, 0},
+                                    {servoloop::can::BusState::kPassive, 0, 0}};
+  sup.check_buses(0, buses);
+  EXPECT_FALSE(sup.faulted());
+}
+
+TEST(Supervisor, RefusedSendsLatchTxBlockedAtTheLimitOnly) {
+  Supervisor sup({.tx_blocked_cycles = 4}, two_joints());
+  std::vector<BusObservation> buses(1);
+  for (std::uint32_t k = 1; k <= 3; ++k) {
+    buses[0].refused_cycles = k;
+    sup.check_buses(k, buses);
+  }
+  EXPECT_FALSE(sup.faulted());
+  buses[0].refused_cycles = 4;
+  sup.check_buses(4, buses);
+  EXPECT_EQ(sup.fault().reason, FaultReason::kTxBlocked);
+  EXPECT_EQ(sup.fault().value, 4.0);
+  EXPECT_EQ(sup.fault().bus, 0);
+  Supervisor never({.tx_blocked_cycles = 0}, two_joints());
+  buses[0].refused_cycles = 1000000;
+  never.check_buses(0, buses);
+  EXPECT_FALSE(never.faulted()) << "0 = never";
+}
+
+TEST(Supervisor, NewReasonsHaveNames) {
+  EXPECT_EQ(to_string(FaultReason::kBusOff), "bus_off");
+  EXPECT_EQ(to_string(FaultReason::kBusDown), "bus_down");
+  EXPECT_EQ(to_string(FaultReason::kTxBlocked), "tx_blocked");
+}

@@ -6,6 +6,7 @@
 #include <cstddef>
 #include <cstdint>
 #include <span>
+#include <string_view>
 
 #include "servoloop/can/frame.hpp"
 
@@ -62,7 +63,36 @@ struct BusCounters {
   std::uint64_t rx_errors = 0;        ///< receive calls failed with a socket error
   std::uint64_t rx_invalid = 0;       ///< malformed frames received and dropped
   std::uint64_t rx_overflow = 0;      ///< frames lost because our receive queue was full
-  std::uint64_t rx_error_frames = 0;  ///< CAN error frames received (dropped, not decoded yet)
+  std::uint64_t rx_error_frames = 0;  ///< CAN error frames received (decoded into health(), not returned)
+};
+
+/// Fault confinement state of the controller behind a bus, worst last, plus kDown for an
+/// adapter that is gone (the socket reported ENETDOWN/ENODEV/ENXIO).
+enum class BusState : std::uint8_t {
+  kOk = 0,       ///< error active (or no error frame seen)
+  kWarning = 1,  ///< an error counter reached the warning level (96)
+  kPassive = 2,  ///< an error counter reached the passive level (128): the node may not flag errors
+  kBusOff = 3,   ///< transmit errors above 255: the controller is off the bus until restarted
+  kDown = 4,     ///< the interface is down or gone; only a reopen brings the bus back
+};
+
+/// Name of a state ("ok", "warning", "passive", "bus_off", "down").
+std::string_view to_string(BusState s) noexcept;
+
+/// A bus's health as its error frames and socket errors describe it. Small and trivially
+/// copyable: the loop reads it every cycle and publishes it.
+struct BusHealth {
+  BusState state = BusState::kOk;
+  std::uint32_t last_error_classes = 0;  ///< CAN_ERR_* class bits of the latest error frame (0: none yet)
+  std::uint8_t last_controller = 0;      ///< its controller status byte (CAN_ERR_CRTL_* bits, data[1])
+  std::uint8_t tx_error_count = 0;       ///< transmit error counter (TEC) last reported
+  std::uint8_t rx_error_count = 0;       ///< receive error counter (REC) last reported
+  std::uint64_t error_frames = 0;        ///< error frames decoded
+  std::uint64_t bus_off_count = 0;       ///< entries into bus-off
+  std::uint64_t restart_count = 0;       ///< controller restarts reported (CAN_ERR_RESTARTED)
+  std::uint64_t controller_overflows = 0;  ///< controller rx/tx buffer overflows reported
+  std::uint64_t reopen_count = 0;        ///< times the bus came back from kDown through a reopen
+  int down_errno = 0;                    ///< errno that took the bus down (while kDown)
 };
 
 namespace detail {
@@ -131,6 +161,18 @@ class Bus {
 
   /// errno of the last failed operation (0 if none).
   virtual int last_error() const noexcept = 0;
+
+  /// Health as error frames and socket errors report it; "ok" for a bus that has none.
+  /// Owner thread (noexcept, allocation-free: read every cycle).
+  virtual BusHealth health() const noexcept { return {}; }
+
+  /// True when the bus is down and a reopen() is due (any thread).
+  virtual bool needs_reopen() const noexcept { return false; }
+
+  /// Re-create the bus after it went down (NOT on the real-time path; throws CanError when
+  /// the interface is still missing or down). Called from one non-real-time thread while the
+  /// owner keeps using the bus: the new socket takes over at the owner's next receive or send.
+  virtual void reopen();
 };
 
 }  // namespace servoloop::can

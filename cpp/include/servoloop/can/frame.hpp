@@ -26,6 +26,7 @@ struct Frame {
   bool fd = false;                  ///< CAN FD frame
   bool brs = false;                 ///< FD bit-rate switch
   bool esi = false;                 ///< FD error state indicator (set by a receiving controller)
+  bool error = false;               ///< CAN error frame: id holds CAN_ERR_* class bits (see error_frame.hpp)
   std::uint8_t len = 0;             ///< data length [bytes]; for RTR the requested length
   std::int64_t timestamp_ns = 0;    ///< receive time [ns, CLOCK_REALTIME from the kernel]; 0 if unknown
   std::array<std::uint8_t, kMaxFdData> data{};
@@ -37,6 +38,7 @@ struct Frame {
 
   /// True when id, length and flags form a frame the bus can carry.
   constexpr bool is_valid() const noexcept {
+    if (error) return false;  // error frames come from the controller; nobody sends them
     if (id > (extended ? kMaxExtendedId : kMaxStandardId)) return false;
     if (fd) return !rtr && is_valid_fd_length(len);
     return len <= kMaxClassicData && !brs && !esi;
@@ -69,7 +71,7 @@ struct Frame {
   /// Equal in everything that travels on the wire (timestamps ignored).
   friend bool operator==(const Frame& a, const Frame& b) noexcept {
     return a.id == b.id && a.extended == b.extended && a.rtr == b.rtr && a.fd == b.fd &&
-           a.brs == b.brs && a.len == b.len &&
+           a.brs == b.brs && a.error == b.error && a.len == b.len &&
            (a.rtr || std::memcmp(a.data.data(), b.data.data(), a.payload().size()) == 0);
   }
 };

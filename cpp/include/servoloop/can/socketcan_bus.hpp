@@ -3,6 +3,7 @@
 // fail loudly (socket, bind, options, filters, buffers) happens in the constructor, which throws
 // CanError; send/receive afterwards are non-blocking, noexcept and allocation-free: frames move
 // through buffers preallocated for batches of max_batch frames (recvmmsg/sendmmsg).
+#include <atomic>
 #include <cstddef>
 #include <cstdint>
 #include <memory>
@@ -33,7 +34,11 @@ struct SocketBuffers;  // preallocated mmsghdr/iovec/cmsg/frame buffers (socketc
 }
 
 /// A CAN_RAW socket bound to one interface. Move-only; closes the socket when destroyed.
-/// One thread sends and receives; counters() may be read from any thread.
+/// One thread sends and receives; counters() and needs_reopen() may be read, and reopen()
+/// called, from any one other thread.
+///
+/// Error frames (every class: CAN_ERR_MASK) are decoded into health(); ENETDOWN/ENODEV/ENXIO
+/// on a send or receive make the state kDown, which holds until reopen() has built a new socket.
 class SocketCanBus final : public Bus {
  public:
   /// Open interface (e.g. "can0", "vcan0"). Throws CanError naming the interface and the fix.
@@ -47,14 +52,23 @@ class SocketCanBus final : public Bus {
   SendStatus send(const Frame& frame) noexcept override;
   /// One sendmmsg per max_batch frames; stops at the first invalid frame or failed send.
   std::size_t send_batch(std::span<const Frame> frames) noexcept override;
-  /// Drains up to out.size() frames with recvmmsg (max_batch per call); error frames and
-  /// malformed frames are dropped and counted, so fewer may be returned than were read.
+  /// Drains up to out.size() frames with recvmmsg (max_batch per call); error frames (decoded
+  /// into health()) and malformed frames are dropped and counted, so fewer may be returned
+  /// than were read.
   std::size_t receive(std::span<Frame> out) noexcept override;
   /// poll() for a waiting frame; timeout_ns < 0 waits forever. False on timeout or signal.
   bool wait_readable(std::int64_t timeout_ns) noexcept override;
   /// Snapshot; rx_overflow also asks the kernel (one getsockopt): call it outside the loop.
   BusCounters counters() const noexcept override;
   int last_error() const noexcept override { return last_error_; }
+  /// Error-frame state, error counters and totals (owner thread).
+  BusHealth health() const noexcept override { return health_; }
+  /// True while the bus is down and no reopened socket is waiting to take over (any thread).
+  bool needs_reopen() const noexcept override;
+  /// Build a new socket with the constructor's options (throws CanError like the constructor,
+  /// and when the interface is not up); the owner adopts it at its next receive/send, closing
+  /// the old one: state ok, reopen_count + 1. Any one thread; never on the real-time path.
+  void reopen() override;
 
   /// Close the socket now (later sends return kError, receives return 0).
   void close() noexcept;
@@ -76,10 +90,19 @@ class SocketCanBus final : public Bus {
   SendStatus classify_send_error(int err) noexcept;
   /// Decode message i of the last recvmmsg into out; false when it was dropped.
   bool decode_received(std::size_t i, std::size_t nbytes, Frame& out) noexcept;
+  /// Record an errno from a socket call: kDown when it says the adapter is gone.
+  void note_socket_error(int err) noexcept;
+  /// Switch to a socket reopen() left waiting, if any (owner thread).
+  void adopt_reopened() noexcept;
+  void set_health(const BusHealth& h) noexcept;
 
   int fd_ = -1;
   bool fd_mode_ = false;
   std::string interface_;
+  SocketCanOptions options_;                // kept for reopen()
+  BusHealth health_{};                      // owner thread
+  std::atomic<BusState> shared_state_{BusState::kOk};  // health_.state for other threads
+  std::atomic<int> pending_fd_{-1};         // a reopened socket waiting for the owner
   std::unique_ptr<detail::SocketBuffers> buffers_;  // heap: iovecs point into it across moves
   detail::AtomicBusCounters counters_;
   int last_error_ = 0;

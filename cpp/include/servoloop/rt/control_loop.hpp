@@ -24,6 +24,9 @@
 namespace servoloop::rt {
 
 inline constexpr std::size_t kMaxLoopJoints = kMaxTelemetryJoints;
+inline constexpr std::size_t kMaxLoopBuses = 8;
+/// CANopen SYNC: COB-ID 0x080, no data (CiA 301).
+inline constexpr std::uint32_t kCanopenSyncId = 0x080;
 
 /// A joint as the loop sees it: its drive, the bus it is on, its torque limit.
 struct LoopJoint {
@@ -45,10 +48,30 @@ struct ControllerGroup {
   std::vector<std::size_t> joints;
 };
 
+/// What the loop does on one bus besides the drives' frames.
+struct LoopBusOptions {
+  /// Send a SYNC (sync_id, 0 data bytes) after all command frames of this bus each cycle:
+  /// CiA 402 drives latch their RPDOs on it.
+  bool send_sync = false;
+  std::uint32_t sync_id = kCanopenSyncId;  ///< standard CAN id of the SYNC (<= 0x7FF)
+};
+
 struct LoopParams {
   double rate_hz = 1000.0;           ///< cycle rate [Hz]
   std::size_t telemetry_decimation = 1;  ///< publish every Nth cycle
   SupervisorParams supervisor;
+  /// Per bus, by index; buses without an entry get the defaults (no SYNC).
+  std::vector<LoopBusOptions> buses;
+};
+
+/// One bus as the loop saw it, published every cycle.
+struct LoopBusStatus {
+  can::BusHealth health;               ///< as read in this cycle's read phase
+  std::uint32_t refused_cycles = 0;    ///< consecutive cycles in which the bus refused frames
+  std::uint64_t tx_dropped = 0;        ///< frames not sent because the bus refused them (not retried)
+  std::uint64_t sync_frames = 0;       ///< SYNC frames sent
+  std::uint64_t reinits = 0;           ///< times the drives on this bus were sent their enable frames again
+  bool reinit_pending = false;         ///< a controller restart / reopen was seen; enable frames are due
 };
 
 /// Setpoints for every joint, written by clients through a Seqlock.
@@ -64,12 +87,20 @@ struct LoopStatus {
   std::uint64_t missed_replies = 0;   ///< joint-cycles without new feedback
   std::uint64_t rx_frames = 0, rx_unrouted = 0, rx_malformed = 0, tx_frames = 0, tx_failed = 0;
   std::uint64_t telemetry_dropped = 0;
+  std::array<LoopBusStatus, kMaxLoopBuses> buses{};
+  std::uint8_t bus_count = 0;
   DurationSummary wake_latency;       ///< wake-up minus deadline
   DurationSummary compute;            ///< read..publish
 };
 
+/// Bus faults (docs/architecture.md "Bus faults"): each cycle reads every bus's health();
+/// bus-off, down and tx_blocked_cycles of refused sends latch a fault (zero torque from that
+/// cycle on). Refused frames are dropped, never queued: the next cycle sends fresh ones. A
+/// controller restart or a reopen marks the bus's drives for re-initialisation: in the next
+/// cycle the loop is running (after the fault reset) they get encode_enable instead of a command.
 class ControlLoop {
  public:
+  /// Throws Error/ConfigError for inconsistent joints, groups or bus options.
   ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::vector<LoopJoint> joints,
               std::vector<ControllerGroup> groups, std::size_t telemetry_capacity);
 
@@ -98,6 +129,7 @@ class ControlLoop {
   std::size_t joint_count() const noexcept { return joints_.size(); }
 
  private:
+  void observe_buses() noexcept;
   void supervise(bool overran) noexcept;
   void reset_controllers() noexcept;
   void shape_setpoints() noexcept;
@@ -105,6 +137,7 @@ class ControlLoop {
   drivers::JointState controller_state(std::size_t joint) const noexcept;
   void compute_commands() noexcept;
   void write_commands() noexcept;
+  void write_bus(std::size_t b) noexcept;
   void publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::int64_t compute_ns) noexcept;
 
   LoopParams params_;
@@ -121,7 +154,6 @@ class ControlLoop {
   // Preallocated workspace (sized at construction).
   std::vector<can::Frame> rx_;
   std::vector<std::vector<can::Frame>> tx_;  // per bus
-  std::vector<std::size_t> tx_count_;
   std::vector<JointObservation> observations_;
   std::vector<drivers::JointState> group_states_;
   std::vector<control::Setpoint> group_setpoints_;
@@ -130,6 +162,8 @@ class ControlLoop {
   SetpointTable current_setpoints_;
   std::vector<std::optional<control::JerkLimitedFilter>> shapers_;  // per joint, if limited
   std::vector<std::uint64_t> estimated_count_;  // per joint: feedback count last estimated from
+  std::vector<LoopBusStatus> bus_status_;        // per bus
+  std::vector<BusObservation> bus_observations_;  // per bus
 
   LoopState state_ = LoopState::kStarting;
   std::uint64_t cycle_ = 0;

@@ -1,10 +1,13 @@
 #pragma once
-// Safety supervisor: watches every joint's feedback, limits and the loop's own timing, and
-// latches the first fault. While a fault is latched the loop commands zero torque. Clearing
-// requires an explicit reset() and fresh feedback from every joint.
+// Safety supervisor: watches every joint's feedback, limits, every bus's health and the loop's
+// own timing, and latches the first fault. While a fault is latched the loop commands zero
+// torque. Clearing requires an explicit reset(), fresh feedback from every joint and every bus
+// back on line (not bus-off, not down, sends accepted again).
 #include <cstdint>
 #include <span>
 #include <string_view>
+
+#include "servoloop/can/bus.hpp"
 
 namespace servoloop::rt {
 
@@ -16,6 +19,9 @@ enum class FaultReason : std::uint8_t {
   kDriveError,       ///< the drive reported an error code
   kOverruns,         ///< too many consecutive missed deadlines
   kBadFeedback,      ///< non-finite feedback values
+  kBusOff,           ///< a bus's controller went bus-off (error frame)
+  kBusDown,          ///< a bus's interface went down or away (ENETDOWN/ENODEV/ENXIO)
+  kTxBlocked,        ///< a bus refused sends for tx_blocked_cycles consecutive cycles
 };
 
 std::string_view to_string(FaultReason r) noexcept;
@@ -30,6 +36,14 @@ struct JointLimits {
 struct SupervisorParams {
   std::uint32_t watchdog_cycles = 50;  ///< consecutive cycles without feedback -> fault
   std::uint32_t overrun_limit = 0;     ///< consecutive overruns -> fault; 0 = never
+  std::uint32_t tx_blocked_cycles = 10;  ///< consecutive cycles with refused sends on a bus -> fault; 0 = never
+};
+
+/// What the supervisor saw of one bus in one cycle.
+struct BusObservation {
+  can::BusState state = can::BusState::kOk;
+  std::uint32_t refused_cycles = 0;  ///< consecutive cycles in which the bus refused frames
+  int down_errno = 0;                ///< errno that took it down (state kDown)
 };
 
 /// What the supervisor saw in one cycle, for one joint.
@@ -44,12 +58,14 @@ struct Fault {
   FaultReason reason = FaultReason::kNone;
   std::int32_t joint = -1;     ///< joint index, -1 when not joint-specific
   std::uint64_t cycle = 0;     ///< cycle at which it latched
-  double value = 0.0;          ///< offending value (position, velocity, error code, cycles)
+  double value = 0.0;          ///< offending value (position, velocity, error code, cycles, errno)
+  std::int32_t bus = -1;       ///< bus index, -1 when not bus-specific
 };
 
 class Supervisor {
  public:
   static constexpr std::size_t kMaxJoints = 64;
+  static constexpr std::size_t kMaxBuses = 16;
 
   Supervisor(SupervisorParams params, std::span<const JointLimits> limits);
 
@@ -59,7 +75,13 @@ class Supervisor {
   /// One supervision step; returns true while no fault is latched.
   bool check(std::uint64_t cycle, std::span<const JointObservation> joints, bool overran) noexcept;
 
-  /// Clear a latched fault if every joint has reported within the watchdog window.
+  /// Bus supervision step (before check() in a cycle): bus-off, down and refused sends latch;
+  /// the observations are kept for reset(). value is the errno for kBusDown, the cycle count for
+  /// kTxBlocked. Buses past kMaxBuses are ignored.
+  void check_buses(std::uint64_t cycle, std::span<const BusObservation> buses) noexcept;
+
+  /// Clear a latched fault if every joint has reported within the watchdog window and every bus
+  /// seen by the last check_buses() is on line.
   bool reset() noexcept;
 
   bool faulted() const noexcept { return fault_.reason != FaultReason::kNone; }
@@ -70,7 +92,8 @@ class Supervisor {
   std::uint64_t missed_replies() const noexcept { return missed_replies_; }
 
  private:
-  void latch(FaultReason r, std::int32_t joint, std::uint64_t cycle, double value) noexcept;
+  void latch(FaultReason r, std::int32_t joint, std::uint64_t cycle, double value, std::int32_t bus = -1) noexcept;
+  bool bus_on_line(const BusObservation& b) const noexcept;
 
   SupervisorParams params_;
   std::size_t n_;
@@ -79,6 +102,8 @@ class Supervisor {
   std::uint32_t age_[kMaxJoints] = {};
   std::uint32_t consecutive_overruns_ = 0;
   std::uint64_t missed_replies_ = 0;
+  BusObservation buses_[kMaxBuses] = {};
+  std::size_t bus_count_ = 0;
   Fault fault_;
 };
 

@@ -1,0 +1,125 @@
+// The loop's write phase per bus: frame order with a CANopen SYNC, dropped (never queued)
+// frames, and the bus options' validation. Two MIT drives on a VirtualBus; a second endpoint
+// records the wire. No simulator: the loop, not arm()ed, commands zero torque each cycle.
+#include <gtest/gtest.h>
+
+#include <memory>
+#include <vector>
+
+#include "alloc_counter.hpp"
+#include "servoloop/can/virtual_bus.hpp"
+#include "servoloop/core/error.hpp"
+#include "servoloop/drivers/mit_codec.hpp"
+#include "servoloop/drivers/mit_drive.hpp"
+#include "servoloop/rt/control_loop.hpp"
+
+using namespace servoloop;
+
+namespace {
+
+drivers::MitDriveParams node(std::uint32_t id) {
+  drivers::MitDriveParams p;
+  p.node_id = id;
+  return p;
+}
+
+struct TwoDrives {
+  can::VirtualBusHub hub{8};
+  can::VirtualBus loop_end{hub}, wire{hub};
+  drivers::MitDrive a{node(1)}, b{node(2)};
+
+  std::unique_ptr<rt::ControlLoop> make(std::vector<rt::LoopBusOptions> options,
+                                        std::vector<can::Bus*> buses = {}) {
+    if (buses.empty()) buses = {&loop_end};
+    rt::LoopParams p;
+    p.buses = std::move(options);
+    rt::LoopJoint ja, jb;
+    ja.drive = &a;
+    jb.drive = &b;
+    return std::make_unique<rt::ControlLoop>(p, buses, std::vector<rt::LoopJoint>{ja, jb},
+                                             std::vector<rt::ControllerGroup>{}, 16);
+  }
+
+  std::vector<can::Frame> sent() {
+    std::vector<can::Frame> out(16);
+    out.resize(wire.receive(out));
+    return out;
+  }
+};
+
+TEST(LoopSync, SyncFollowsTheCommandFramesOfItsBusEveryCycle) {
+  TwoDrives r;
+  auto loop = r.make({{.send_sync = true}});
+  for (int cycle = 0; cycle < 3; ++cycle) {
+    loop->cycle(cycle * 1'000'000, cycle * 1'000'000);
+    const auto frames = r.sent();
+    ASSERT_EQ(frames.size(), 3u) << "cycle " << cycle;
+    EXPECT_EQ(frames[0].id, 1u);
+    EXPECT_EQ(frames[1].id, 2u);
+    EXPECT_TRUE(drivers::mit::decode_command(r.a.params().limits, frames[0].payload()).has_value());
+    EXPECT_EQ(frames[2].id, rt::kCanopenSyncId);
+    EXPECT_EQ(frames[2].len, 0);
+    EXPECT_FALSE(frames[2].extended || frames[2].rtr || frames[2].fd);
+  }
+  EXPECT_EQ(loop->status().load().buses[0].sync_frames, 3u);
+  EXPECT_EQ(rt::kCanopenSyncId, 0x080u);
+}
+
+TEST(LoopSync, NoSyncUnlessAskedAndACustomId) {
+  TwoDrives r;
+  auto plain = r.make({});
+  plain->cycle(0, 0);
+  EXPECT_EQ(r.sent().size(), 2u);
+  auto custom = r.make({{.send_sync = true, .sync_id = 0x081}});
+  custom->cycle(0, 0);
+  const auto frames = r.sent();
+  ASSERT_EQ(frames.size(), 3u);
+  EXPECT_EQ(frames.back().id, 0x081u);
+}
+
+TEST(LoopSync, ARefusedBatchSendsNoSyncAndNothingIsQueued) {
+  TwoDrives r;
+  auto loop = r.make({{.send_sync = true}});
+  // The recorder's queue (8 frames) takes two cycles of 3; the third is refused at its 3rd frame.
+  for (int k = 0; k < 3; ++k) loop->cycle(k, k);
+  const rt::LoopStatus s = loop->status().load();
+  EXPECT_EQ(s.buses[0].sync_frames, 2u);
+  EXPECT_EQ(s.buses[0].tx_dropped, 1u);
+  EXPECT_EQ(s.buses[0].refused_cycles, 1u);
+  auto frames = r.sent();
+  ASSERT_EQ(frames.size(), 8u);
+  EXPECT_NE(frames.back().id, rt::kCanopenSyncId) << "the SYNC of a partial batch never goes out";
+  loop->cycle(4, 4);
+  frames = r.sent();
+  ASSERT_EQ(frames.size(), 3u) << "a fresh batch, no leftovers";
+  EXPECT_EQ(loop->status().load().buses[0].refused_cycles, 0u);
+}
+
+TEST(LoopSync, CycleWithSyncAllocatesNothing) {
+  TwoDrives r;
+  auto loop = r.make({{.send_sync = true}});
+  loop->cycle(0, 0);
+  std::vector<can::Frame> sink(16);
+  servoloop::test::AllocationGuard guard;
+  for (int k = 1; k < 100; ++k) {
+    loop->cycle(k, k);
+    r.wire.receive(sink);
+  }
+  EXPECT_EQ(guard.count(), 0u);
+}
+
+TEST(LoopBusOptions, InvalidOptionsAreConfigErrors) {
+  TwoDrives r;
+  try {
+    r.make({{.send_sync = true, .sync_id = 0x800}});
+    ADD_FAILURE() << "sync_id 0x800 accepted";
+  } catch (const ConfigError& e) {
+    EXPECT_NE(std::string(e.what()).find("sync_id 2048"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("0..2047"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(r.make({{}, {}}), ConfigError) << "options for 2 buses, 1 bus";
+  std::vector<can::Bus*> nine(9, &r.loop_end);
+  EXPECT_THROW(r.make({}, nine), ConfigError);
+}
+
+}  // namespace
