@@ -8,6 +8,7 @@
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/sim/simulated_mit_drive.hpp"
+#include "servoloop/sim/simulated_odrive_axis.hpp"
 #include "json_fields.hpp"
 #include "spec_options.hpp"
 
@@ -33,6 +34,7 @@ struct SimProtocol {
 
 constexpr std::array kProtocols{
     SimProtocol{"mit", kSimMitKeys, make_simulated_mit_drive},
+    SimProtocol{"odrive", kSimOdriveKeys, make_simulated_odrive},
 };
 
 const SimProtocol* find_protocol(std::string_view name) {

@@ -1,0 +1,96 @@
+#pragma once
+// OdriveDrive: the host side of one ODrive axis (CANSimple, firmware 0.6) behind the Drive
+// interface, in SI units on the joint side: positions [rad] = turns * 2 pi / gear_ratio, torques
+// [N m] = motor torque * gear_ratio. Feedback freshness (feedback_count) advances on encoder
+// estimates only; heartbeats carry the axis error into state().error_code.
+//
+// The ODrive's watchdog (axis.config.enable_watchdog) disarms the axis when no frame reaches it
+// for watchdog_timeout, so the loop must keep sending commands every cycle; and its cyclic
+// encoder message must come at least once per control period (encoder_msg_rate_ms = period) or
+// the supervisor sees stale feedback. See docs/protocols/odrive.md.
+#include <cstddef>
+#include <cstdint>
+#include <span>
+#include <string_view>
+
+#include "servoloop/can/frame.hpp"
+#include "servoloop/drivers/drive.hpp"
+#include "servoloop/drivers/odrive_codec.hpp"
+
+namespace servoloop::drivers {
+
+/// Which CANSimple input the cycle's command is sent as.
+enum class OdriveCommandMode : std::uint8_t {
+  kTorque,    ///< TORQUE_CONTROL, Set_Input_Torque(torque_nm)
+  kVelocity,  ///< VELOCITY_CONTROL, Set_Input_Vel(velocity_rad_s, torque_nm as feedforward)
+  kPosition,  ///< POSITION_CONTROL, Set_Input_Pos(position_rad, velocity and torque feedforward)
+};
+
+/// Fixed parameters of one ODrive axis.
+struct OdriveDriveParams {
+  std::uint32_t node_id = 0;                          ///< CANSimple node id (0..62; 63 is broadcast)
+  double gear_ratio = 1.0;                            ///< motor turns per joint turn (finite, > 0)
+  OdriveCommandMode mode = OdriveCommandMode::kTorque;  ///< control mode encode_enable selects
+};
+
+/// Diagnostics counters (read outside the loop).
+struct OdriveDriveCounters {
+  std::uint64_t feedback = 0;            ///< encoder estimates decoded (feedback_count)
+  std::uint64_t heartbeats = 0;          ///< heartbeats decoded
+  std::uint64_t status = 0;              ///< other drive -> host messages decoded (torques, errors, ...)
+  std::uint64_t malformed = 0;           ///< frames on our node that could not be decoded
+  std::uint64_t commands = 0;            ///< command frames encoded
+  std::uint64_t clamped_commands = 0;    ///< commands whose int16 feedforward saturated
+  std::uint64_t non_finite_commands = 0; ///< commands with NaN/inf, sent as zero torque / hold
+};
+
+class OdriveDrive final : public Drive {
+ public:
+  /// Throws ConfigError when node id or gear ratio is invalid (names the value and the range).
+  explicit OdriveDrive(const OdriveDriveParams& params);
+
+  std::string_view protocol() const noexcept override { return "odrive"; }
+  std::uint32_t node_id() const noexcept override { return params_.node_id; }
+  FrameResult handle(const can::Frame& frame) noexcept override;
+  const JointState& state() const noexcept override { return state_; }
+  std::uint64_t feedback_count() const noexcept override { return counters_.feedback; }
+
+  /// Three frames: Clear_Errors, Set_Controller_Mode(mode, PASSTHROUGH), Set_Axis_State
+  /// CLOSED_LOOP_CONTROL; nothing when out holds fewer than three.
+  std::size_t encode_enable(std::span<can::Frame> out) noexcept override;
+  /// One frame: Set_Axis_State IDLE (motor unpowered).
+  std::size_t encode_disable(std::span<can::Frame> out) noexcept override;
+  /// One frame in the configured mode; NaN/inf gives zero torque (torque, velocity mode) or a
+  /// hold at the last measured position (position mode).
+  std::size_t encode_command(const JointCommand& cmd, std::span<can::Frame> out) noexcept override;
+  std::size_t max_frames_per_call() const noexcept override { return 3; }
+
+  /// One frame: Estop (the axis disarms with ESTOP_REQUESTED until errors are cleared).
+  std::size_t encode_estop(std::span<can::Frame> out) noexcept;
+  /// One remote frame asking for a Get_ message (e.g. Get_Error, Get_Torques).
+  std::size_t encode_request(odrive::Cmd cmd, std::span<can::Frame> out) noexcept;
+
+  const OdriveDriveParams& params() const noexcept { return params_; }
+  const OdriveDriveCounters& counters() const noexcept { return counters_; }
+  /// Last heartbeat as decoded (axis error mask, axis state, procedure result, trajectory done).
+  const odrive::Heartbeat& last_heartbeat() const noexcept { return heartbeat_; }
+  /// Last Get_Error reply (active errors, disarm reason).
+  const odrive::ErrorStatus& last_error_status() const noexcept { return error_status_; }
+
+  /// error_code for an axis error mask: 0 for none, else 1 + the index of its lowest set bit.
+  static std::uint8_t error_code_of(std::uint32_t axis_error) noexcept;
+
+ private:
+  FrameResult take(const odrive::Message& message, std::int64_t stamp_ns) noexcept;
+  can::Frame frame_of(const odrive::Message& message) const noexcept;
+  odrive::Message command_message(const JointCommand& cmd) noexcept;
+
+  OdriveDriveParams params_;
+  double turns_per_rad_;  // gear_ratio / (2 pi)
+  JointState state_{};
+  odrive::Heartbeat heartbeat_{};
+  odrive::ErrorStatus error_status_{};
+  OdriveDriveCounters counters_{};
+};
+
+}  // namespace servoloop::drivers

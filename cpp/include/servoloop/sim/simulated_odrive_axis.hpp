@@ -1,0 +1,137 @@
+#pragma once
+// SimulatedOdriveAxis: one ODrive axis (CANSimple, firmware 0.6) around a DcMotor plant. It keeps
+// the axis state machine (IDLE <-> CLOSED_LOOP_CONTROL, disarm on errors), runs the ODrive
+// controller (torque; velocity PI; position P -> velocity PI, with the velocity limit and the
+// current limit) at every sub-step, sends its cyclic heartbeat and encoder estimates from
+// step(), answers remote (RTR) Get_ requests, and disarms with WATCHDOG_TIMER_EXPIRED when no
+// frame reaches it for longer than its watchdog timeout. Units on the wire are the motor's:
+// turns = joint rad * gear_ratio / 2 pi, N m at the motor = joint N m / gear_ratio.
+// handle() and step() are noexcept and allocation-free. See docs/protocols/odrive.md.
+#include <cstdint>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include "servoloop/can/frame.hpp"
+#include "servoloop/drivers/odrive_codec.hpp"
+#include "servoloop/sim/dc_motor.hpp"
+#include "servoloop/sim/simulated_drive.hpp"
+
+namespace servoloop::sim {
+
+/// Drive-side configuration; defaults are the firmware's where it has one.
+struct SimulatedOdriveParams {
+  std::uint32_t node_id = 0;                       ///< CANSimple node id (0..62)
+  std::int64_t heartbeat_period_ns = 100'000'000;  ///< cyclic Heartbeat [ns] (heartbeat_msg_rate_ms 100); 0 = off
+  std::int64_t encoder_period_ns = 10'000'000;     ///< cyclic Get_Encoder_Estimates [ns] (encoder_msg_rate_ms 10); 0 = off
+  std::int64_t torques_period_ns = 0;              ///< cyclic Get_Torques [ns]; 0 = off (firmware default)
+  std::int64_t watchdog_timeout_ns = 100'000'000;  ///< disarm after this long without a frame [ns]; 0 = watchdog off
+  float pos_gain = 20.0F;                          ///< [(turn/s)/turn]
+  float vel_gain = 1.0F / 6.0F;                    ///< [N m/(turn/s)]
+  float vel_integrator_gain = 2.0F / 6.0F;         ///< [N m/turn]
+  float vel_limit_turns_s = 2.0F;                  ///< [turn/s] velocity setpoint clamp and torque-mode limit
+  float current_limit_a = 10.0F;                   ///< [A]
+  float torque_constant_nm_per_a = 0.04F;          ///< [N m/A] motor torque per q-axis current
+  float bus_voltage_v = 24.0F;                     ///< reported DC bus voltage [V]
+  float fet_temperature_c = 25.0F;                 ///< reported power-stage temperature [deg C]
+};
+
+/// Throws ConfigError naming the bad field and the accepted range.
+void validate(const SimulatedOdriveParams& params);
+
+/// What the axis has seen and done.
+struct SimulatedOdriveCounters {
+  std::uint64_t rx_frames = 0;       ///< frames on our node id
+  std::uint64_t tx_frames = 0;       ///< frames produced (replies and cyclic)
+  std::uint64_t malformed = 0;       ///< frames on our node that did not decode (length, cmd id, RTR on a Set_)
+  std::uint64_t unsupported = 0;     ///< valid frames we do not simulate (SDO, calibration states, voltage mode, ...)
+  std::uint64_t inputs = 0;          ///< Set_Input_Pos/Vel/Torque accepted
+  std::uint64_t state_requests = 0;  ///< Set_Axis_State frames
+  std::uint64_t refused_arms = 0;    ///< CLOSED_LOOP_CONTROL requests refused because errors were active
+  std::uint64_t requests = 0;        ///< Get_ requests answered
+  std::uint64_t watchdog_trips = 0;  ///< disarms by the watchdog
+  std::uint64_t estops = 0;          ///< Estop frames
+  std::uint64_t clears = 0;          ///< Clear_Errors frames
+  std::uint64_t reboots = 0;         ///< Reboot frames (action 0)
+};
+
+struct MotorSpec;
+
+/// The ODrive-specific keys of a servoloop-sim --motor spec (besides the common ones).
+inline constexpr std::string_view kSimOdriveKeys =
+    "heartbeat_ms, encoder_ms, torques_ms, watchdog_ms, pos_gain, vel_gain, vel_integrator_gain, vel_limit, "
+    "current_limit, kt, bus_voltage";
+
+/// Build a simulated ODrive axis from a spec (protocol=odrive). Throws ConfigError naming a bad key.
+std::unique_ptr<SimulatedDrive> make_simulated_odrive(const MotorSpec& spec);
+
+class SimulatedOdriveAxis final : public SimulatedDrive {
+ public:
+  /// The plant starts at rest at position_rad (joint side); the axis starts IDLE without errors.
+  SimulatedOdriveAxis(const SimulatedOdriveParams& params, const DcMotorParams& motor, double position_rad = 0.0);
+
+  std::string_view protocol() const noexcept override { return "odrive"; }
+  std::uint32_t node_id() const noexcept override { return params_.node_id; }
+  /// Act on a frame on our node; remote Get_ requests are answered into out (at most one frame).
+  SimHandleResult handle(const can::Frame& frame, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;
+  /// Watchdog, controller and plant for dt_s [s]; then the cyclic messages due at now_ns [ns].
+  std::size_t step(double dt_s, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;
+  std::string counters_json() const override;
+
+  bool enabled() const noexcept override { return state_ == drivers::odrive::AxisState::kClosedLoopControl; }
+  /// True while WATCHDOG_TIMER_EXPIRED is among the active errors.
+  bool timed_out() const noexcept override;
+  double position_rad() const noexcept override;
+  double velocity_rad_s() const noexcept override { return plant_.state().velocity_rad_s; }
+  double torque_nm() const noexcept override { return plant_.state().torque_nm; }
+
+  /// Position estimate [turn] (motor side, after Set_Absolute_Position).
+  double position_turns() const noexcept;
+  /// Velocity estimate [turn/s] (motor side).
+  double velocity_turns_s() const noexcept;
+  drivers::odrive::AxisState axis_state() const noexcept { return state_; }
+  std::uint32_t active_errors() const noexcept { return active_errors_; }
+  std::uint32_t disarm_reason() const noexcept { return disarm_reason_; }
+  drivers::odrive::ControlMode control_mode() const noexcept { return control_mode_; }
+  /// Motor torque the controller asked for in the last sub-step [N m].
+  double torque_setpoint_nm() const noexcept { return torque_setpoint_nm_; }
+  /// Gains, limits and periods in force (changed by Set_Pos_Gain, Set_Vel_Gains, Set_Limits).
+  const SimulatedOdriveParams& live_params() const noexcept { return live_; }
+  const SimulatedOdriveParams& params() const noexcept { return params_; }
+  const DcMotor& plant() const noexcept { return plant_; }
+  DcMotor& plant() noexcept { return plant_; }
+  const SimulatedOdriveCounters& counters() const noexcept { return counters_; }
+
+  /// The message this axis would send now for a Get_ command (Heartbeat, estimates, ...), if any.
+  bool make_message(drivers::odrive::Cmd cmd, can::Frame& out) const noexcept;
+
+ private:
+  void act_on(const drivers::odrive::Message& message) noexcept;
+  void request_state(std::uint32_t requested) noexcept;
+  void disarm(std::uint32_t error_bit) noexcept;
+  void reboot() noexcept;
+  void reset_controller() noexcept;
+  double controller_torque(double dt_s) noexcept;
+  std::size_t emit_cyclic(std::int64_t now_ns, std::span<can::Frame> out) noexcept;
+
+  SimulatedOdriveParams params_;
+  SimulatedOdriveParams live_;  // params_ as changed over CAN since the last reboot
+  DcMotor plant_;
+  double turns_per_rad_;
+  double offset_turns_ = 0.0;
+  drivers::odrive::AxisState state_ = drivers::odrive::AxisState::kIdle;
+  drivers::odrive::ControlMode control_mode_ = drivers::odrive::ControlMode::kPosition;
+  std::uint32_t input_mode_ = 1;
+  std::uint32_t active_errors_ = 0;
+  std::uint32_t disarm_reason_ = 0;
+  std::uint8_t procedure_result_ = 0;
+  double input_pos_turns_ = 0.0, input_vel_turns_s_ = 0.0, input_torque_nm_ = 0.0;
+  double integrator_nm_ = 0.0;
+  double torque_setpoint_nm_ = 0.0;
+  double since_feed_s_ = 0.0;
+  std::int64_t next_heartbeat_ns_ = 0, next_encoder_ns_ = 0, next_torques_ns_ = 0;
+  SimulatedOdriveCounters counters_{};
+};
+
+}  // namespace servoloop::sim

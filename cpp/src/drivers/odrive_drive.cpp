@@ -1,0 +1,173 @@
+#include "servoloop/drivers/odrive_drive.hpp"
+
+#include <bit>
+#include <cmath>
+#include <numbers>
+#include <string>
+#include <type_traits>
+
+#include "servoloop/core/error.hpp"
+
+namespace servoloop::drivers {
+
+namespace od = odrive;
+
+namespace {
+
+void validate(const OdriveDriveParams& p) {
+  if (p.node_id >= od::kBroadcastNodeId) {
+    throw ConfigError("odrive drive: node id " + std::to_string(p.node_id) +
+                      " is out of range (accepted: 0..62; 63 is CANSimple's broadcast id)");
+  }
+  if (!std::isfinite(p.gear_ratio) || p.gear_ratio <= 0.0) {
+    throw ConfigError("odrive drive " + std::to_string(p.node_id) + ": gear ratio " +
+                      std::to_string(p.gear_ratio) + " is invalid (accepted: finite, > 0 motor turns per joint turn)");
+  }
+}
+
+od::ControlMode control_mode_of(OdriveCommandMode m) noexcept {
+  switch (m) {
+    case OdriveCommandMode::kTorque: return od::ControlMode::kTorque;
+    case OdriveCommandMode::kVelocity: return od::ControlMode::kVelocity;
+    case OdriveCommandMode::kPosition: return od::ControlMode::kPosition;
+  }
+  return od::ControlMode::kTorque;
+}
+
+bool finite(const JointCommand& c) noexcept {
+  return std::isfinite(c.position_rad) && std::isfinite(c.velocity_rad_s) && std::isfinite(c.torque_nm);
+}
+
+}  // namespace
+
+OdriveDrive::OdriveDrive(const OdriveDriveParams& params)
+    : params_(params), turns_per_rad_(params.gear_ratio / (2.0 * std::numbers::pi)) {
+  validate(params_);
+}
+
+std::uint8_t OdriveDrive::error_code_of(std::uint32_t axis_error) noexcept {
+  return axis_error == 0 ? std::uint8_t{0} : static_cast<std::uint8_t>(1 + std::countr_zero(axis_error));
+}
+
+FrameResult OdriveDrive::handle(const can::Frame& frame) noexcept {
+  if (frame.extended || frame.id > can::kMaxStandardId || od::node_of(frame.id) != params_.node_id) {
+    return FrameResult::kNotMine;
+  }
+  od::DecodeError why{};
+  const auto decoded = od::decode(frame, &why);
+  if (!decoded) {
+    // SDO replies and the like are valid traffic we do not read; everything else is broken.
+    if (why == od::DecodeError::kUnsupported) return FrameResult::kNotMine;
+    ++counters_.malformed;
+    return FrameResult::kMalformed;
+  }
+  return take(decoded->message, frame.timestamp_ns);
+}
+
+FrameResult OdriveDrive::take(const od::Message& message, std::int64_t stamp_ns) noexcept {
+  const double rad_per_turn = 1.0 / turns_per_rad_;
+  if (const auto* e = std::get_if<od::EncoderEstimates>(&message)) {
+    // NaN/inf bit patterns are valid floats on the wire but never a position: count and drop.
+    if (!std::isfinite(e->pos_turns) || !std::isfinite(e->vel_turns_s)) {
+      ++counters_.malformed;
+      return FrameResult::kMalformed;
+    }
+    state_.position_rad = static_cast<double>(e->pos_turns) * rad_per_turn;
+    state_.velocity_rad_s = static_cast<double>(e->vel_turns_s) * rad_per_turn;
+    state_.stamp_ns = stamp_ns;
+    ++counters_.feedback;
+    return FrameResult::kFeedback;
+  }
+  if (const auto* h = std::get_if<od::Heartbeat>(&message)) {
+    heartbeat_ = *h;
+    state_.error_code = error_code_of(h->axis_error);
+    ++counters_.heartbeats;
+    return FrameResult::kFeedback;
+  }
+  if (const auto* t = std::get_if<od::Torques>(&message)) {
+    if (!std::isfinite(t->estimate_nm)) {
+      ++counters_.malformed;
+      return FrameResult::kMalformed;
+    }
+    state_.torque_nm = static_cast<double>(t->estimate_nm) * params_.gear_ratio;
+  } else if (const auto* temp = std::get_if<od::Temperature>(&message)) {
+    if (!std::isfinite(temp->fet_c)) {
+      ++counters_.malformed;
+      return FrameResult::kMalformed;
+    }
+    state_.temperature_c = static_cast<double>(temp->fet_c);
+  } else if (const auto* s = std::get_if<od::ErrorStatus>(&message)) {
+    error_status_ = *s;
+  } else if (!std::holds_alternative<od::BusVoltageCurrent>(message) && !std::holds_alternative<od::Iq>(message) &&
+             !std::holds_alternative<od::Powers>(message) && !std::holds_alternative<od::Version>(message)) {
+    return FrameResult::kNotMine;  // host -> drive traffic (ours echoed, or another master's)
+  }
+  ++counters_.status;
+  return FrameResult::kFeedback;
+}
+
+can::Frame OdriveDrive::frame_of(const od::Message& message) const noexcept {
+  can::Frame f;
+  od::encode(params_.node_id, message, f);
+  return f;
+}
+
+od::Message OdriveDrive::command_message(const JointCommand& c) noexcept {
+  ++counters_.commands;
+  const double motor_nm_per_joint_nm = 1.0 / params_.gear_ratio;
+  const bool ok = finite(c);
+  if (!ok) ++counters_.non_finite_commands;
+  switch (params_.mode) {
+    case OdriveCommandMode::kTorque:
+      return od::SetInputTorque{ok ? static_cast<float>(c.torque_nm * motor_nm_per_joint_nm) : 0.0F};
+    case OdriveCommandMode::kVelocity:
+      if (!ok) return od::SetInputVel{};
+      return od::SetInputVel{static_cast<float>(c.velocity_rad_s * turns_per_rad_),
+                             static_cast<float>(c.torque_nm * motor_nm_per_joint_nm)};
+    case OdriveCommandMode::kPosition: break;
+  }
+  if (!ok) return od::SetInputPos{static_cast<float>(state_.position_rad * turns_per_rad_), 0.0F, 0.0F};
+  const od::SetInputPos m{static_cast<float>(c.position_rad * turns_per_rad_),
+                          static_cast<float>(c.velocity_rad_s * turns_per_rad_),
+                          static_cast<float>(c.torque_nm * motor_nm_per_joint_nm)};
+  bool vel_sat = false, torque_sat = false;
+  od::scaled_i16(m.vel_ff_turns_s, &vel_sat);
+  od::scaled_i16(m.torque_ff_nm, &torque_sat);
+  if (vel_sat || torque_sat) ++counters_.clamped_commands;
+  return m;
+}
+
+std::size_t OdriveDrive::encode_enable(std::span<can::Frame> out) noexcept {
+  if (out.size() < 3) return 0;
+  out[0] = frame_of(od::ClearErrors{});
+  out[1] = frame_of(od::SetControllerMode{static_cast<std::uint32_t>(control_mode_of(params_.mode)),
+                                          static_cast<std::uint32_t>(od::InputMode::kPassthrough)});
+  out[2] = frame_of(od::SetAxisState{static_cast<std::uint32_t>(od::AxisState::kClosedLoopControl)});
+  return 3;
+}
+
+std::size_t OdriveDrive::encode_disable(std::span<can::Frame> out) noexcept {
+  if (out.empty()) return 0;
+  out[0] = frame_of(od::SetAxisState{static_cast<std::uint32_t>(od::AxisState::kIdle)});
+  return 1;
+}
+
+std::size_t OdriveDrive::encode_command(const JointCommand& cmd, std::span<can::Frame> out) noexcept {
+  if (out.empty()) return 0;
+  out[0] = frame_of(command_message(cmd));
+  return 1;
+}
+
+std::size_t OdriveDrive::encode_estop(std::span<can::Frame> out) noexcept {
+  if (out.empty()) return 0;
+  out[0] = frame_of(od::Estop{});
+  return 1;
+}
+
+std::size_t OdriveDrive::encode_request(od::Cmd cmd, std::span<can::Frame> out) noexcept {
+  if (out.empty()) return 0;
+  out[0] = od::request(params_.node_id, cmd);
+  return 1;
+}
+
+}  // namespace servoloop::drivers
