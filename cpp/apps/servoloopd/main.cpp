@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "servoloop/core/error.hpp"
+#include "servoloop/core/time.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/daemon/control_server.hpp"
 #include "servoloop/daemon/runtime.hpp"
@@ -107,7 +108,10 @@ int main(int argc, char** argv) {
     daemon::TelemetryWriter telemetry(config.telemetry.csv, names);
     runtime.enable(std::chrono::milliseconds(args.enable_timeout_ms));
     daemon::ControlServer server(runtime, {config.socket.path, config.socket.mode});
-    server.on_tick([&] { telemetry.drain(runtime.loop().telemetry()); });
+    server.on_tick([&] {
+      telemetry.drain(runtime.loop().telemetry());
+      runtime.service_buses(servoloop::monotonic_ns());
+    });
     runtime.start();
     std::cout << "servoloopd: running " << config.joints.size() << " joint(s) at " << config.loop.rate_hz
               << " Hz; socket " << config.socket.path.string() << std::endl;

@@ -99,7 +99,7 @@ Json joint_json(const JointConfig& j) {
 
 Json config_json(const Config& c) {
   Json buses = Json::object();
-  for (const BusConfig& b : c.buses) buses[b.name] = {{"interface", b.interface}, {"fd", b.fd}};
+  for (const BusConfig& b : c.buses) buses[b.name] = {{"interface", b.interface}, {"fd", b.fd}, {"sync", b.sync}};
   Json joints = Json::object();
   for (const JointConfig& j : c.joints) joints[j.name] = joint_json(j);
   Json groups = Json::object();
@@ -110,7 +110,8 @@ Json config_json(const Config& c) {
             {"cpu", c.loop.cpu},
             {"lock_memory", c.loop.lock_memory},
             {"watchdog_cycles", c.loop.watchdog_cycles},
-            {"overrun_limit", c.loop.overrun_limit}}},
+            {"overrun_limit", c.loop.overrun_limit},
+            {"tx_blocked_cycles", c.loop.tx_blocked_cycles}}},
           {"socket", {{"path", c.socket.path.string()}, {"mode", octal_mode(c.socket.mode)}}},
           {"telemetry",
            {{"csv", c.telemetry.csv.empty() ? Json(nullptr) : Json(c.telemetry.csv.string())},

@@ -33,6 +33,7 @@ LoopConfig read_loop(const TableReader& r) {
   r.read("lock_memory", c.lock_memory);
   r.read("watchdog_cycles", c.watchdog_cycles);
   r.read("overrun_limit", c.overrun_limit);
+  r.read("tx_blocked_cycles", c.tx_blocked_cycles);
   return c;
 }
 
@@ -104,6 +105,7 @@ BusConfig read_bus(std::string name, const TableReader& r) {
     if (!fresh) r.reject("interface", *r.find("interface"), "already used by bus " + quote(it->second));
   }
   r.read("fd", b.fd);
+  r.read("sync", b.sync);
   return b;
 }
 

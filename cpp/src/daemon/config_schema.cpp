@@ -105,6 +105,8 @@ constexpr std::array kLoopKeys{
             "a joint whose feedback is missing this many consecutive cycles faults the loop"},
     KeySpec{"overrun_limit", integer_in(0, 1000000), false,
             "0 = only count overruns; N > 0 = fault after N consecutive overruns"},
+    KeySpec{"tx_blocked_cycles", integer_in(1, 1000000), false,
+            "a bus that refuses frames (transmit queue full) this many consecutive cycles faults the loop"},
 };
 
 constexpr std::array kSocketKeys{
@@ -130,6 +132,8 @@ constexpr std::array kBusKeys{
                                       "used by one bus only"),
             true, "network interface of the bus (can0, vcan0)"},
     KeySpec{"fd", boolean(), false, "CAN FD frames enabled"},
+    KeySpec{"sync", boolean(), false,
+            "send a CANopen SYNC (id 0x080) after the cycle's command frames (CiA 402 drives latch RPDOs on it)"},
 };
 
 constexpr std::array kJointKeys{

@@ -106,7 +106,10 @@ static json status_json(Runtime& runtime) {
                      {"error_frames", bs.health.error_frames}, {"bus_off_count", bs.health.bus_off_count},
                      {"restart_count", bs.health.restart_count}, {"reopen_count", bs.health.reopen_count},
                      {"tx_dropped", bs.tx_dropped}, {"refused_cycles", bs.refused_cycles},
-                     {"sync_frames", bs.sync_frames}, {"reinits", bs.reinits}, {"reinit_pending", bs.reinit_pending}});
+                     {"sync_frames", bs.sync_frames}, {"reinits", bs.reinits}, {"reinit_pending", bs.reinit_pending},
+                     {"rx_overflow", runtime.bus(b).counters().rx_overflow},
+                     {"reopen_attempts", runtime.reopener(b).attempts()},
+                     {"reopen_failure", runtime.reopener(b).last_failure()}});
   }
   const RealtimeReport& rtr = runtime.realtime();
   return {{"ok", true},
@@ -194,7 +197,10 @@ void ControlServer::serve(const std::atomic<bool>& stop) {
         }
       }
     }
-    for (std::size_t i = 0; i < clients.size(); ++i) {
+    // Only the clients that were polled: one accepted just now has no pollfd yet (its entry
+    // would be read past the end of fds) and is served from the next round.
+    const std::size_t polled = fds.size() - 1;
+    for (std::size_t i = 0; i < polled; ++i) {
       Client& c = clients[i];
       const short rev = fds[i + 1].revents;
       bool drop = (rev & (POLLERR | POLLHUP | POLLNVAL)) != 0 && !(rev & POLLIN);

@@ -69,6 +69,9 @@ Runtime::Runtime(Config config) : config_(std::move(config)) {
   lp.telemetry_decimation = config_.telemetry.decimation;
   lp.supervisor.watchdog_cycles = config_.loop.watchdog_cycles;
   lp.supervisor.overrun_limit = config_.loop.overrun_limit;
+  lp.supervisor.tx_blocked_cycles = config_.loop.tx_blocked_cycles;
+  for (const BusConfig& b : config_.buses) lp.buses.push_back({.send_sync = b.sync});
+  for (const auto& bus : buses_) reopeners_.emplace_back(*bus);
   loop_ = std::make_unique<rt::ControlLoop>(lp, raw(buses_), std::move(joints), std::move(groups),
                                             config_.telemetry.ring_capacity);
 }
@@ -123,6 +126,10 @@ void Runtime::enable(std::chrono::milliseconds timeout) {
   }
   loop_->setpoints().store(table);
   loop_->arm();
+}
+
+void Runtime::service_buses(std::int64_t now_ns) {
+  for (auto& r : reopeners_) r.poll(now_ns);
 }
 
 void* Runtime::thread_main(void* self) {

@@ -585,7 +585,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
     return nullptr;
   };
   // root, loop, socket, telemetry, bus, joint, pid, observer, group, state feedback, trajectory
-  ASSERT_EQ(keys.size(), 6u + 6u + 2u + 3u + 2u + 11u + 15u + 5u + 2u + 7u + 3u);
+  ASSERT_EQ(keys.size(), 6u + 7u + 2u + 3u + 3u + 11u + 15u + 5u + 2u + 7u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

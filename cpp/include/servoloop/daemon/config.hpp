@@ -60,6 +60,7 @@ struct LoopConfig {
   bool lock_memory = true;             ///< mlockall() before the loop starts
   std::uint32_t watchdog_cycles = 50;  ///< consecutive cycles without feedback before a fault
   std::uint32_t overrun_limit = 0;     ///< consecutive overruns before a fault; 0 = count only
+  std::uint32_t tx_blocked_cycles = 10;  ///< consecutive cycles a bus refuses frames before a fault
 };
 
 /// Default control socket: $SERVOLOOP_RUNTIME_DIR/servoloopd.sock when that variable is set and
@@ -84,6 +85,7 @@ struct BusConfig {
   std::string name;       ///< the table key, referenced by joints.<name>.bus
   std::string interface;  ///< Linux network interface ("can0", "vcan0")
   bool fd = false;        ///< CAN FD frames enabled
+  bool sync = false;      ///< send a CANopen SYNC after each cycle's commands (CiA 402 drives need it)
 };
 
 /// `[joints.<name>.controller]` when type = "pid": a 2-DOF PID producing torque [N m].

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "servoloop/can/bus.hpp"
+#include "servoloop/can/bus_reopener.hpp"
 #include "servoloop/control/controller.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/drivers/drive.hpp"
@@ -49,6 +50,13 @@ class Runtime {
                            double torque_ff_nm);
 
   std::optional<std::size_t> joint_index(std::string_view name) const;
+
+  /// Outside the loop (the server's tick): reopen buses whose adapter went away, with backoff.
+  void service_buses(std::int64_t now_ns);
+  /// The reopener of bus i (attempts, last failure) for status reports.
+  const can::BusReopener& reopener(std::size_t i) const noexcept { return reopeners_[i]; }
+  /// Bus i (its counters() may make a syscall: not for the loop thread).
+  const can::Bus& bus(std::size_t i) const noexcept { return *buses_[i]; }
   const Config& config() const noexcept { return config_; }
   rt::ControlLoop& loop() noexcept { return *loop_; }
   const RealtimeReport& realtime() const noexcept { return realtime_; }
@@ -64,6 +72,7 @@ class Runtime {
   std::vector<std::unique_ptr<control::Controller>> controllers_;
   std::vector<std::unique_ptr<rt::JointEstimator>> estimators_;  // per joint; nullptr = none
   std::unique_ptr<rt::ControlLoop> loop_;
+  std::vector<can::BusReopener> reopeners_;  // one per bus, polled by service_buses()
   RealtimeReport realtime_;
   pthread_t thread_{};
   bool thread_started_ = false;
