@@ -69,6 +69,8 @@ def expected_normalized(path: tuple, value, base: pathlib.Path):
         return "%04o" % int(value, 8)
     if path[-1] in ("integral_limit", "torque_rate_limit") and value == math.inf:
         return None  # JSON has no infinity
+    if path[-1] in ("q", "r") and value and not isinstance(value[0], list):
+        return [[float(v) if i == j else 0.0 for j in range(len(value))] for i, v in enumerate(value)]
     return value
 
 
@@ -156,14 +158,16 @@ def test_out_of_range_says_the_range():
     message = error_of(MINIMAL.replace("torque_limit = 5.0", "torque_limit = -5.0"))
     assert "<string>:9:16: joints.shoulder.torque_limit: expected a number > 0 [N m], found float -5.0" in message
     message = error_of(MINIMAL.replace("node_id = 1", "node_id = 0"))
-    assert "joints.shoulder.node_id: expected an integer in 1 .. 127, unique per bus, found integer 0" in message
+    assert ("joints.shoulder.node_id: expected an integer in 0 .. 127, unique per bus; mit and cia402: 1..127, "
+            "odrive: 0..62, found integer 0; mit node ids are 1..127") in message
 
 
 def test_duplicate_node_id_points_at_the_first_use():
     second = MINIMAL.split("[joints.shoulder]")[1].replace("shoulder", "elbow")
     message = error_of(MINIMAL + "[joints.elbow]" + second)
     assert (
-        '<string>:16:11: joints.elbow.node_id: expected an integer in 1 .. 127, unique per bus, found integer 1; '
+        '<string>:16:11: joints.elbow.node_id: expected an integer in 0 .. 127, unique per bus; mit and cia402: '
+        '1..127, odrive: 0..62, found integer 1; '
         'already used on bus "can0" by joint "shoulder" (line 7)'
     ) in message
 
@@ -216,19 +220,21 @@ def test_defaults_are_the_documented_ones(monkeypatch):
     cfg = _core.parse_config(MINIMAL)
     assert cfg.to_dict() == {
         "loop": {"rate_hz": 1000.0, "priority": 80, "cpu": -1, "lock_memory": True,
-                 "watchdog_cycles": 50, "overrun_limit": 0},
+                 "watchdog_cycles": 50, "overrun_limit": 0, "tx_blocked_cycles": 10},
         "socket": {"path": "/run/servoloop/servoloopd.sock", "mode": "0660"},
         "telemetry": {"csv": None, "ring_capacity": 16384, "decimation": 1},
-        "buses": {"can0": {"interface": "vcan0", "fd": False}},
+        "buses": {"can0": {"interface": "vcan0", "fd": False, "sync": False}},
         "joints": {"shoulder": {
             "bus": "can0", "protocol": "mit", "node_id": 1, "model": "AK80-6",
+            "drive": {"gear_ratio": 1.0, "increments_per_rev": 65536.0, "rated_torque": 1.0, "heartbeat_ms": 100},
             "position_limits": [-12.5, 12.5], "velocity_limit": 50.0, "torque_limit": 5.0,
             "initial_setpoint": "hold",
             "controller": {"type": "pid", "kp": 20.0, "ki": 0.0, "kd": 0.0, "tf": 0.0,
                            "derivative": "measured", "anti_windup": "clamp", "tt": 0.0,
                            "integral_limit": None, "b": 1.0, "c": 0.0, "derivative_window": 3,
                            "torque_rate_limit": None, "deadband": 0.0, "continuous": False},
-            "trajectory": None}},
+            "trajectory": None, "observer": None, "group": None}},
+        "groups": {},
     }
     joint = cfg.joints[0]
     assert joint.initial_setpoint_rad is None
@@ -276,9 +282,13 @@ def test_warnings_are_returned_not_raised():
 
 
 def schema_leaf_paths() -> set[str]:
-    tables = {"loop", "socket", "telemetry", "buses", "joints", "joints.<name>.controller",
-              "joints.<name>.trajectory"}
+    tables = {"loop", "socket", "telemetry", "buses", "joints", "groups", "joints.<name>.controller",
+              "joints.<name>.trajectory", "joints.<name>.observer", "joints.<name>.drive", "groups.<name>.controller"}
     return {k["path"] for k in _core.config_schema() if k["path"] not in tables}
+
+
+# Keys a PID-only file cannot show in to_dict(): other controller types, observers and groups.
+NOT_IN_A_PID_FILE = ("<controller>.", "joints.<name>.observer.", "groups.")
 
 
 def test_to_dict_keys_are_the_schema_keys():
@@ -287,10 +297,10 @@ def test_to_dict_keys_are_the_schema_keys():
     for path, _ in leaves(cfg.to_dict()):
         if path[0] in ("buses", "joints"):
             path = (path[0], "<name>") + path[2:]
-        if path == ("joints", "<name>", "trajectory"):
+        if path in (("joints", "<name>", "trajectory"), ("joints", "<name>", "observer"), ("joints", "<name>", "group")):
             continue  # an absent optional table is null
         got.add(".".join(path))
-    assert got == schema_leaf_paths()
+    assert got == {p for p in schema_leaf_paths() if not p.startswith(NOT_IN_A_PID_FILE)}
 
 
 def test_docs_mention_every_schema_key():

@@ -127,18 +127,42 @@ void read_bus_ref(const TableReader& r, JointConfig& j) {
   j.bus.clear();
 }
 
-void read_node_id(const TableReader& r, JointConfig& j) {
-  if (!r.read("node_id", j.node_id) || j.bus.empty()) return;
+bool read_node_id(const TableReader& r, JointConfig& j) {
+  if (!r.read("node_id", j.node_id)) return false;
+  if (j.bus.empty()) return true;
   const toml::node& node = *r.find("node_id");
   const auto [it, fresh] = r.ctx().node_uses.try_emplace({j.bus, j.node_id}, NodeUse{j.name, node.source()});
-  if (fresh) return;
+  if (fresh) return true;
   const NodeUse& first = it->second;
   r.reject("node_id", node,
            "already used on bus " + quote(j.bus) + " by joint " + quote(first.joint) + " (line " +
                std::to_string(first.at.begin.line) + ")");
+  return true;
+}
+
+// The node id range each protocol allows (the schema allows their union).
+void check_node_range(const TableReader& r, const JointConfig& j) {
+  const std::uint32_t lo = j.protocol == Protocol::kOdrive ? 0 : 1;
+  const std::uint32_t hi = j.protocol == Protocol::kOdrive ? 62 : 127;  // odrive: 63 is broadcast
+  if (j.node_id >= lo && j.node_id <= hi) return;
+  r.reject("node_id", *r.find("node_id"),
+           std::string(to_string(j.protocol)) + " node ids are " + std::to_string(lo) + ".." + std::to_string(hi));
+}
+
+DriveConfig read_drive(const TableReader& r) {
+  DriveConfig d;
+  r.read("gear_ratio", d.gear_ratio);
+  r.read("increments_per_rev", d.increments_per_rev);
+  r.read("rated_torque", d.rated_torque);
+  r.read("heartbeat_ms", d.heartbeat_ms);
+  return d;
 }
 
 void read_model(const TableReader& r, JointConfig& j, bool protocol_ok) {
+  if (protocol_ok && j.protocol == Protocol::kMit && r.find("model", false) == nullptr) {
+    r.ctx().diag.error(r.where(), r.key_path("model"),
+                       "required for protocol \"mit\"; expected " + describe(r.spec("model").rule));
+  }
   if (!r.read("model", j.model) || !protocol_ok || !r.ctx().options.known_models) return;
   const std::vector<std::string> known = r.ctx().options.known_models(j.protocol);
   if (known.empty() || std::find(known.begin(), known.end(), j.model) != known.end()) return;
@@ -353,8 +377,12 @@ JointConfig read_joint(std::string name, const TableReader& r) {
   j.name = std::move(name);
   read_bus_ref(r, j);
   const bool protocol_ok = r.read_choice("protocol", j.protocol);
-  read_node_id(r, j);
+  if (read_node_id(r, j) && protocol_ok) check_node_range(r, j);
   read_model(r, j, protocol_ok);
+  if (const toml::table* t = r.read_table("drive", false)) {
+    j.drive = read_drive(TableReader(r.ctx(), *t, r.key_path("drive"), table_spec("joints.<name>.drive")));
+    if (protocol_ok && j.protocol == Protocol::kMit) r.warn("drive", "has no effect for protocol \"mit\"");
+  }
   const bool limits_ok = read_position_limits(r, j);
   r.read("velocity_limit", j.velocity_limit_rad_s);
   r.read("torque_limit", j.torque_limit_nm);

@@ -140,9 +140,11 @@ constexpr std::array kJointKeys{
     KeySpec{"bus", string_of(non_empty, "the name of a [buses.<name>] table"), true,
             "bus the joint's drive is on"},
     KeySpec{"protocol", choice(kProtocolNames), true, "drive protocol"},
-    KeySpec{"node_id", integer_in(1, 127, "unique per bus"), true, "node id of the drive (mit: 1..127)"},
-    KeySpec{"model", string_of(printable, "a drive model name such as \"AK80-6\""), true,
-            "drive model; the protocol's codec knows the valid names"},
+    KeySpec{"node_id", integer_in(0, 127, "unique per bus; mit and cia402: 1..127, odrive: 0..62"), true,
+            "node id of the drive"},
+    KeySpec{"model", string_of(printable, "a drive model name such as \"AK80-6\""), false,
+            "drive model; the protocol's codec knows the valid names", "required for mit; unused otherwise"},
+    KeySpec{"drive", table(), false, "unit mapping of odrive and cia402 drives", "gear 1, no scaling table"},
     KeySpec{"position_limits", {.kind = Kind::kNumberPair, .unit = "[rad]"}, false,
             "allowed joint positions [min, max]"},
     KeySpec{"velocity_limit", number_above(0, "[rad/s]"), false, "bound on |velocity|"},
@@ -157,6 +159,15 @@ constexpr std::array kJointKeys{
     KeySpec{"observer", table(), false,
             "estimator of position and velocity in front of the controller",
             "none (the controller sees the drive's values)"},
+};
+
+constexpr std::array kDriveKeys{
+    KeySpec{"gear_ratio", number_above(0, ""), false, "motor turns per joint turn (odrive, cia402)"},
+    KeySpec{"increments_per_rev", number_above(0, ""), false, "cia402: position increments per motor turn (608Fh)"},
+    KeySpec{"rated_torque", number_above(0, "[N m]"), false,
+            "cia402: motor rated torque (6076h); target and actual torque are per mille of it"},
+    KeySpec{"heartbeat_ms", integer_in(0, 65535), false,
+            "cia402: heartbeat period the node is told to produce (1017h); 0 = none"},
 };
 
 constexpr std::array kControllerKeys{
@@ -236,6 +247,11 @@ constexpr std::array kTables{
     TableSpec{"telemetry", "Per-cycle records. Every key is optional.", kTelemetryKeys},
     TableSpec{"buses.<name>", "One table per CAN bus; joints refer to it by <name>.", kBusKeys},
     TableSpec{"joints.<name>", "One table per joint, in joint-index order.", kJointKeys},
+    TableSpec{"joints.<name>.drive",
+              "Optional. How an odrive or cia402 drive's units map to the joint. The daemon's "
+              "controllers command torque: ODrive torque control (Set_Input_Torque), CiA 402 cyclic "
+              "synchronous torque (mode 10, RPDO then SYNC).",
+              kDriveKeys},
     TableSpec{"joints.<name>.controller", "The joint's controller; with type = \"pid\" a 2-DOF PID.",
               kControllerKeys},
     TableSpec{"joints.<name>.observer",

@@ -59,6 +59,11 @@ double position_resolution(const JointConfig& joint) {
       if (limits) return (limits->p_max - limits->p_min) / kSteps;
       break;
     }
+    case Protocol::kOdrive:
+      // Positions arrive as float32 turns; the encoder behind them is unknown: assume 14 bits.
+      return 2.0 * 3.141592653589793 / 16384.0 / joint.drive.gear_ratio;
+    case Protocol::kCia402:
+      return 2.0 * 3.141592653589793 / joint.drive.increments_per_rev / joint.drive.gear_ratio;
   }
   return 1e-6;
 }

@@ -6,6 +6,7 @@
 #include "servoloop/core/error.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/drivers/mit_drive.hpp"
+#include "servoloop/drivers/odrive_drive.hpp"
 
 namespace servoloop::daemon {
 
@@ -25,6 +26,15 @@ std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint) {
       p.limits = *limits;
       return std::make_unique<drivers::MitDrive>(p);
     }
+    case Protocol::kOdrive: {
+      drivers::OdriveDriveParams p;
+      p.node_id = joint.node_id;
+      p.gear_ratio = joint.drive.gear_ratio;
+      p.mode = drivers::OdriveCommandMode::kTorque;  // the daemon's controllers compute the torque
+      return std::make_unique<drivers::OdriveDrive>(p);
+    }
+    case Protocol::kCia402:
+      break;
   }
   throw ConfigError("joints." + joint.name + ".protocol: unsupported");
 }

@@ -399,7 +399,7 @@ torque_limit = 5.0
 type = "pid"
 kp = 1)");
   const std::string message = error_of(two);
-  EXPECT_NE(message.find("<string>:16:11: joints.elbow.node_id: expected an integer in 1 .. 127, unique per bus, "
+  EXPECT_NE(message.find("<string>:16:11: joints.elbow.node_id: expected an integer in 0 .. 127, unique per bus; mit and cia402: 1..127, odrive: 0..62, "
                          "found integer 1; already used on bus \"can0\" by joint \"shoulder\" (line 7)"),
             std::string::npos)
       << message;
@@ -532,6 +532,7 @@ TEST(ConfigJson, NormalizedDocumentMirrorsTheSchema) {
   EXPECT_EQ(json.find('\n'), std::string::npos);
   EXPECT_TRUE(json.starts_with(R"({"loop":{"rate_hz":1000.0,"priority":80,"cpu":-1,"lock_memory":true,)")) << json;
   EXPECT_NE(json.find(R"("joints":{"shoulder":{"bus":"can0","protocol":"mit","node_id":1,"model":"AK80-6",)"
+                      R"("drive":{"gear_ratio":1.0,"increments_per_rev":65536.0,"rated_torque":1.0,"heartbeat_ms":100},)"
                       R"("position_limits":[-12.5,12.5],"velocity_limit":50.0,"torque_limit":5.0,)"
                       R"("initial_setpoint":"hold","controller":{"type":"pid","kp":20.0,)"),
             std::string::npos)
@@ -584,8 +585,8 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
     }
     return nullptr;
   };
-  // root, loop, socket, telemetry, bus, joint, pid, observer, group, state feedback, trajectory
-  ASSERT_EQ(keys.size(), 6u + 7u + 2u + 3u + 3u + 11u + 15u + 5u + 2u + 7u + 3u);
+  // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, trajectory
+  ASSERT_EQ(keys.size(), 6u + 7u + 2u + 3u + 3u + 12u + 4u + 15u + 5u + 2u + 7u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

@@ -21,9 +21,9 @@
 namespace servoloop::daemon {
 
 /// Drive protocol of a joint (value of `joints.<name>.protocol`).
-enum class Protocol : std::uint8_t { kMit };
+enum class Protocol : std::uint8_t { kMit, kOdrive, kCia402 };
 /// TOML spelling of each Protocol, indexed by its value.
-inline constexpr std::array<std::string_view, 1> kProtocolNames{"mit"};
+inline constexpr std::array<std::string_view, 3> kProtocolNames{"mit", "odrive", "cia402"};
 
 /// Controller kind of a joint or group (value of `controller.type`).
 enum class ControllerType : std::uint8_t { kPid, kStateFeedback, kLqr, kPlace };
@@ -106,6 +106,15 @@ struct PidConfig {
   bool continuous = false;  ///< continuous joint: position errors wrapped to [-pi, pi]
 };
 
+/// `[joints.<name>.drive]`: how the drive's own units map to the joint (ODrive, CiA 402). The
+/// daemon's controllers command torque: ODrive torque control, CiA 402 cyclic synchronous torque.
+struct DriveConfig {
+  double gear_ratio = 1.0;              ///< motor turns per joint turn
+  double increments_per_rev = 65536.0;  ///< cia402: position increments per motor turn (608Fh)
+  double rated_torque = 1.0;            ///< cia402: motor rated torque 6076h [N m] (torque is in per mille of it)
+  std::uint32_t heartbeat_ms = 100;     ///< cia402: heartbeat the node is told to produce (1017h) [ms]
+};
+
 /// `[joints.<name>.trajectory]`: the client's position setpoint becomes a target reached through
 /// a jerk-limited setpoint filter that never exceeds these limits.
 struct TrajectoryConfig {
@@ -149,7 +158,8 @@ struct JointConfig {
   std::string bus;                    ///< name of the BusConfig the drive is on
   Protocol protocol = Protocol::kMit; ///< drive protocol
   std::uint32_t node_id = 0;          ///< node id on the bus (1..127 for mit), unique per bus
-  std::string model;                  ///< drive model as written ("AK80-6"); checked by the codec
+  std::string model;                  ///< drive model as written ("AK80-6"); required for mit
+  DriveConfig drive;                  ///< unit mapping of odrive and cia402 drives
   double position_min_rad = -12.5;    ///< lower position limit [rad]
   double position_max_rad = 12.5;     ///< upper position limit [rad]
   double velocity_limit_rad_s = 50.0; ///< |velocity| limit [rad/s]
