@@ -17,6 +17,9 @@ PLANT = "load_inertia=0.01,viscous=0.05,coulomb=0.05"
 JOINTS = [
     ("mit1", "can0", "mit", 1, f"protocol=mit,bus=vcan0,id=1,model=AK80-6,{PLANT}", 'model = "AK80-6"'),
     ("odrive3", "can1", "odrive", 3, f"protocol=odrive,bus=vcan1,id=3,encoder_ms=1,{PLANT}", ""),
+    # ODrive node 3 uses ids 0x60..0x7F; CANopen node 5 uses 0x085, 0x185.., 0x205.., 0x585, 0x605,
+    # 0x705 and the SYNC 0x080 (= ODrive node 4 cmd 0): no id is shared on vcan1.
+    ("cia5", "can1", "cia402", 5, f"protocol=cia402,bus=vcan1,id=5,{PLANT}", ""),
 ]
 
 
@@ -75,6 +78,8 @@ def test_one_daemon_runs_every_protocol_on_two_channels(rig):
     assert status["fault"] is None
     assert [b["name"] for b in status["buses"]] == ["can0", "can1"]
     assert all(b["state"] == "ok" for b in status["buses"])
+    assert status["buses"][1]["sync_frames"] > 0, "CiA 402 drives on can1: the loop sends SYNC there"
+    assert status["buses"][0]["sync_frames"] == 0
     rig.terminate(rig.daemon)
     out = rig.terminate(rig.sim, timeout=20)
     for _, _, protocol, node, *_ in JOINTS:

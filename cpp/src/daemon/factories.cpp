@@ -3,7 +3,10 @@
 #include "servoloop/can/socketcan_bus.hpp"
 #include "servoloop/control/pid_controller.hpp"
 #include "servoloop/control/state_feedback_controller.hpp"
+#include "servoloop/dynamics/joint_controllers.hpp"
+#include "servoloop/dynamics/model.hpp"
 #include "servoloop/core/error.hpp"
+#include "servoloop/drivers/cia402_drive.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/drivers/mit_drive.hpp"
 #include "servoloop/drivers/odrive_drive.hpp"
@@ -33,8 +36,16 @@ std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint) {
       p.mode = drivers::OdriveCommandMode::kTorque;  // the daemon's controllers compute the torque
       return std::make_unique<drivers::OdriveDrive>(p);
     }
-    case Protocol::kCia402:
-      break;
+    case Protocol::kCia402: {
+      drivers::Cia402DriveParams p;
+      p.node_id = static_cast<std::uint8_t>(joint.node_id);
+      p.mode = drivers::cia402::Mode::kCyclicSyncTorque;  // the daemon's controllers compute the torque
+      p.scaling.increments_per_rev = joint.drive.increments_per_rev;
+      p.scaling.gear_ratio = joint.drive.gear_ratio;
+      p.scaling.rated_torque_nm = joint.drive.rated_torque;
+      p.heartbeat_ms = static_cast<std::uint16_t>(joint.drive.heartbeat_ms);
+      return std::make_unique<drivers::Cia402Drive>(p);
+    }
   }
   throw ConfigError("joints." + joint.name + ".protocol: unsupported");
 }
@@ -70,11 +81,33 @@ std::unique_ptr<control::Controller> make_state_feedback(const StateFeedbackConf
   return std::make_unique<control::StateFeedbackController>(c.gain, std::move(torque_limits_nm));
 }
 
+Eigen::VectorXd as_vector(const std::vector<double>& v) {
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
+std::unique_ptr<control::Controller> make_model_based(const ControllerConfig& c, const std::vector<double>& limits) {
+  dynamics::Model model = dynamics::Model::from_urdf_file(c.dynamics.urdf.string());
+  model.set_gravity(dynamics::Vector3(c.dynamics.gravity[0], c.dynamics.gravity[1], c.dynamics.gravity[2]));
+  const Eigen::VectorXd kp = as_vector(c.dynamics.kp), kd = as_vector(c.dynamics.kd), lim = as_vector(limits);
+  if (c.type == ControllerType::kComputedTorque) {
+    return std::make_unique<dynamics::ComputedTorqueController>(std::move(model), kp, kd, lim);
+  }
+  return std::make_unique<dynamics::GravityPdController>(std::move(model), kp, kd, lim);
+}
+
+/// Any non-pid controller of joints whose torque limits are `limits`, in their order.
+std::unique_ptr<control::Controller> make_multi_joint(const ControllerConfig& c, const std::vector<double>& limits) {
+  if (c.type == ControllerType::kComputedTorque || c.type == ControllerType::kGravityPd) {
+    return make_model_based(c, limits);
+  }
+  return make_state_feedback(c.state_feedback, limits);
+}
+
 }  // namespace
 
 std::unique_ptr<control::Controller> make_controller(const JointConfig& joint, double rate_hz) {
   if (joint.controller.type == ControllerType::kPid) return make_pid(joint, rate_hz);
-  return make_state_feedback(joint.controller.state_feedback, {joint.torque_limit_nm});
+  return make_multi_joint(joint.controller, {joint.torque_limit_nm});
 }
 
 std::unique_ptr<control::Controller> make_group_controller(const GroupConfig& group, const Config& config) {
@@ -83,7 +116,7 @@ std::unique_ptr<control::Controller> make_group_controller(const GroupConfig& gr
   if (group.controller.type == ControllerType::kPid) {
     throw ConfigError("groups." + group.name + ".controller: a group cannot run a pid controller");
   }
-  return make_state_feedback(group.controller.state_feedback, std::move(limits));
+  return make_multi_joint(group.controller, limits);
 }
 
 std::optional<control::MotionLimits> setpoint_limits(const JointConfig& joint) {

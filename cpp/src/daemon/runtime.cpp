@@ -3,12 +3,16 @@
 #include <sched.h>
 #include <sys/mman.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
 #include <thread>
 
 #include "estimators.hpp"
+#include "servoloop/drivers/canopen_codec.hpp"
+#include "servoloop/drivers/canopen_sdo_client.hpp"
+#include "servoloop/drivers/cia402_drive.hpp"
 #include "factories.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
@@ -70,7 +74,14 @@ Runtime::Runtime(Config config) : config_(std::move(config)) {
   lp.supervisor.watchdog_cycles = config_.loop.watchdog_cycles;
   lp.supervisor.overrun_limit = config_.loop.overrun_limit;
   lp.supervisor.tx_blocked_cycles = config_.loop.tx_blocked_cycles;
-  for (const BusConfig& b : config_.buses) lp.buses.push_back({.send_sync = b.sync});
+  for (const BusConfig& b : config_.buses) {
+    // CiA 402 drives latch their RPDOs on SYNC: a bus carrying one gets it whatever the file says.
+    const bool cia402 = std::any_of(config_.joints.begin(), config_.joints.end(), [&](const JointConfig& j) {
+      return j.bus == b.name && j.protocol == Protocol::kCia402;
+    });
+    lp.buses.push_back({.send_sync = b.sync || cia402});
+    sync_bus_.push_back(b.sync || cia402);
+  }
   for (const auto& bus : buses_) reopeners_.emplace_back(*bus);
   loop_ = std::make_unique<rt::ControlLoop>(lp, raw(buses_), std::move(joints), std::move(groups),
                                             config_.telemetry.ring_capacity);
@@ -80,8 +91,9 @@ Runtime::~Runtime() {
   if (thread_started_) stop();
 }
 
-void Runtime::send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept) {
+void Runtime::send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept, bool only_unready) {
   for (std::size_t i = 0; i < drives_.size(); ++i) {
+    if (only_unready && drives_[i]->ready() && drives_[i]->feedback_count() > 0) continue;
     std::vector<can::Frame> frames(drives_[i]->max_frames_per_call());
     const std::size_t n = ((*drives_[i]).*encode)(frames);
     can::Bus& bus = *buses_[loop_->joint_bus(i)];
@@ -94,28 +106,62 @@ void Runtime::send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::F
   }
 }
 
+void Runtime::configure_nodes() {
+  for (std::size_t i = 0; i < drives_.size(); ++i) {
+    const auto* cia = dynamic_cast<const drivers::Cia402Drive*>(drives_[i].get());
+    if (cia == nullptr) continue;
+    can::Bus& bus = *buses_[loop_->joint_bus(i)];
+    // Frames of other drives read while waiting for SDO answers go to their drives.
+    drivers::canopen::SdoClient sdo(bus, cia->params().node_id,
+                                    {.on_frame = [this](const can::Frame& f) {
+                                      for (auto& d : drives_) d->handle(f);
+                                    }});
+    drivers::setup_cia402_node(bus, sdo, *cia);
+  }
+}
+
+void Runtime::send_sync() {
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    if (!sync_bus_[b]) continue;
+    can::Frame sync;
+    drivers::canopen::encode_sync(sync);
+    buses_[b]->send(sync);
+  }
+}
+
 void Runtime::enable(std::chrono::milliseconds timeout) {
-  send_to_all(&drivers::Drive::encode_enable);
+  configure_nodes();
   const std::int64_t deadline = monotonic_ns() + static_cast<std::int64_t>(timeout.count()) * 1'000'000;
   auto all_answered = [&] {
     for (const auto& d : drives_) {
-      if (d->feedback_count() == 0) return false;
+      if (d->feedback_count() == 0 || !d->ready()) return false;
     }
     return true;
   };
+  // Enabling takes rounds for some drives (CiA 402: one state-machine step per RPDO + SYNC):
+  // repeat the enable frames of the drives not ready yet until every drive is ready and answers.
+  constexpr std::int64_t kRoundNs = 10'000'000;
+  std::int64_t next_round = 0;
   while (!all_answered() && monotonic_ns() < deadline) {
-    for (const auto& b : buses_) b->wait_readable(5'000'000);
+    if (monotonic_ns() >= next_round) {
+      send_to_all(&drivers::Drive::encode_enable, /*only_unready=*/next_round != 0);
+      send_sync();
+      next_round = monotonic_ns() + kRoundNs;
+    }
+    for (const auto& b : buses_) b->wait_readable(2'000'000);
     loop_->read_feedback();
   }
   if (!all_answered()) {
     std::string silent;
     for (std::size_t i = 0; i < drives_.size(); ++i) {
-      if (drives_[i]->feedback_count() != 0) continue;
+      if (drives_[i]->feedback_count() != 0 && drives_[i]->ready()) continue;
       const JointConfig& j = config_.joints[i];
       silent += (silent.empty() ? "" : ", ") + j.name + " (" + std::string(to_string(j.protocol)) + " node " +
-                std::to_string(j.node_id) + " on bus " + j.bus + ")";
+                std::to_string(j.node_id) + " on bus " + j.bus +
+                (drives_[i]->feedback_count() != 0 ? ": answers but is not ready" : "") + ")";
     }
     send_to_all(&drivers::Drive::encode_disable);
+    send_sync();
     throw TimeoutError("no reply within " + std::to_string(timeout.count()) + " ms from: " + silent +
                        "; is the drive powered and on that bus (or servoloop-sim running)?");
   }
@@ -193,6 +239,7 @@ void Runtime::stop() {
     thread_started_ = false;
   }
   send_to_all(&drivers::Drive::encode_disable);
+  send_sync();
 }
 
 std::optional<std::size_t> Runtime::joint_index(std::string_view name) const {

@@ -7,6 +7,7 @@
 #include <optional>
 
 #include "servoloop/core/error.hpp"
+#include "servoloop/sim/simulated_cia402_drive.hpp"
 #include "servoloop/sim/simulated_mit_drive.hpp"
 #include "servoloop/sim/simulated_odrive_axis.hpp"
 #include "json_fields.hpp"
@@ -35,6 +36,7 @@ struct SimProtocol {
 constexpr std::array kProtocols{
     SimProtocol{"mit", kSimMitKeys, make_simulated_mit_drive},
     SimProtocol{"odrive", kSimOdriveKeys, make_simulated_odrive},
+    SimProtocol{"cia402", kSimCia402Keys, make_simulated_cia402},
 };
 
 const SimProtocol* find_protocol(std::string_view name) {

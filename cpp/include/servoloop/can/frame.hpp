@@ -50,7 +50,7 @@ struct Frame {
     f.id = id;
     f.extended = extended;
     f.len = static_cast<std::uint8_t>(bytes.size() < kMaxClassicData ? bytes.size() : kMaxClassicData);
-    std::memcpy(f.data.data(), bytes.data(), f.len);
+    if (f.len > 0) std::memcpy(f.data.data(), bytes.data(), f.len);  // an empty span may hold nullptr
     return f;
   }
 
@@ -64,7 +64,7 @@ struct Frame {
     f.fd = true;
     f.brs = brs;
     f.len = static_cast<std::uint8_t>(bytes.size() < kMaxFdData ? bytes.size() : kMaxFdData);
-    std::memcpy(f.data.data(), bytes.data(), f.len);
+    if (f.len > 0) std::memcpy(f.data.data(), bytes.data(), f.len);  // an empty span may hold nullptr
     return f;
   }
 

@@ -64,7 +64,12 @@ class Runtime {
 
  private:
   static void* thread_main(void* self);
-  void send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept);
+  /// Every drive's (or, with only_unready, every drive not yet ready's) frames from encode.
+  void send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept, bool only_unready = false);
+  /// Configure CANopen nodes over SDO (PDO mapping, mode, heartbeat) and start them.
+  void configure_nodes();
+  /// One SYNC on every bus that carries one (CiA 402), outside the loop (enable, stop).
+  void send_sync();
 
   Config config_;
   std::vector<std::unique_ptr<can::Bus>> buses_;
@@ -73,6 +78,7 @@ class Runtime {
   std::vector<std::unique_ptr<rt::JointEstimator>> estimators_;  // per joint; nullptr = none
   std::unique_ptr<rt::ControlLoop> loop_;
   std::vector<can::BusReopener> reopeners_;  // one per bus, polled by service_buses()
+  std::vector<bool> sync_bus_;               // per bus: SYNC after commands
   RealtimeReport realtime_;
   pthread_t thread_{};
   bool thread_started_ = false;

@@ -66,6 +66,10 @@ class Drive {
   /// Frames carrying one cycle's command; returns the count written.
   virtual std::size_t encode_command(const JointCommand& cmd, std::span<can::Frame> out) noexcept = 0;
 
+  /// True when the drive accepts commands (a CiA 402 drive: in Operation Enabled, which takes
+  /// several encode_enable rounds). Drives that are ready once they answer keep the default.
+  virtual bool ready() const noexcept { return true; }
+
   /// Largest number of frames any encode_* call writes (sizes the loop's send batch).
   virtual std::size_t max_frames_per_call() const noexcept { return 1; }
 };
