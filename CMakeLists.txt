@@ -28,7 +28,10 @@ servoloop_area(core)
 servoloop_area(can DEPS core)
 servoloop_area(control DEPS core)
 servoloop_area(lti DEPS core)
-servoloop_area(dynamics DEPS core)
+servoloop_area(dynamics DEPS control core)
+# URDF parsing (Debian libtinyxml2-dev); PRIVATE, but a static library exports it as link-only.
+find_package(tinyxml2 CONFIG REQUIRED)
+target_link_libraries(servoloop_dynamics PRIVATE tinyxml2::tinyxml2)
 servoloop_area(drivers DEPS can core)
 servoloop_area(sim DEPS drivers can core)
 servoloop_area(rt DEPS drivers control can core)
@@ -37,7 +40,7 @@ add_library(servoloop::servoloop ALIAS servoloop)
 target_link_libraries(servoloop INTERFACE ${SERVOLOOP_AREAS})
 
 # --- daemon assembly (config, control socket, telemetry): apps and bindings ---------------
-servoloop_area(daemon DEPS rt sim drivers control lti can core)
+servoloop_area(daemon DEPS rt sim drivers dynamics control lti can core)
 # toml++ header-only: the wheel and the executables then need no libtomlplusplus.so at run time.
 get_target_property(SERVOLOOP_TOML_INCLUDE tomlplusplus::tomlplusplus INTERFACE_INCLUDE_DIRECTORIES)
 target_include_directories(servoloop_daemon SYSTEM PRIVATE ${SERVOLOOP_TOML_INCLUDE})

@@ -12,4 +12,5 @@ PYBIND11_MODULE(_core, m) {
   servoloop::bindings::bind_daemon(m);
   servoloop::bindings::bind_lti(m);
   servoloop::bindings::bind_trajectory(m);
+  servoloop::bindings::bind_dynamics(m);
 }
