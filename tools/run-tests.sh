@@ -4,7 +4,8 @@
 #   2. Python tests (pytest, tests/python) against the installed package;
 #   3. inside the vcan harness: the C++ CAN tests that need vcan, and the vcan integration
 #      tests (pytest, tests/vcan): real SocketCAN, simulator and daemon as separate processes;
-#   4. the C++ tests again under ASan+UBSan (all areas but lti), and the threaded ones under TSan.
+#   4. the C++ tests again under ASan+UBSan (all areas but lti, whose tests are long at -O1; its
+#      code still runs there through the daemon tests), and the threaded ones under TSan.
 # Set SERVOLOOP_SKIP_SANITIZERS=1 to skip 4 while iterating. Results: build/test-results/*.xml,
 # summed up in the last line.
 set -uo pipefail
@@ -34,7 +35,7 @@ run vcan tools/vcan-run --count 2 --timeout 1200 -- "$py" -m pytest tests/vcan -
 if [ "${SERVOLOOP_SKIP_SANITIZERS:-0}" != 1 ]; then
   # Every area whose code meets bad input or runs in the loop; lti (dense linear algebra,
   # the slowest to compile by far) is left out to keep the suite near 20 minutes on 2 cores.
-  asan_areas=(core can control drivers sim rt daemon system)
+  asan_areas=(core can control dynamics drivers sim rt daemon system)
   step "C++ unit tests under ASan + UBSan (${asan_areas[*]})"
   run asan-build cmake -S . -B build/asan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" \
     -DSERVOLOOP_WERROR=ON -DSERVOLOOP_SANITIZE=address,undefined -DSERVOLOOP_BUILD_APPS=OFF \

@@ -69,8 +69,18 @@ Json trajectory_json(const std::optional<TrajectoryConfig>& t) {
           {"max_jerk", t->max_jerk}};
 }
 
+Json dynamics_json(const ControllerConfig& c) {
+  const DynamicsControllerConfig& d = c.dynamics;
+  return {{"type", to_string(c.type)}, {"urdf", d.urdf.string()}, {"kp", d.kp}, {"kd", d.kd}, {"urdf_joints", d.urdf_joints}, {"gravity", d.gravity}};
+}
+
 Json controller_json(const ControllerConfig& c) {
-  return c.type == ControllerType::kPid ? pid_json(c) : state_feedback_json(c);
+  switch (c.type) {
+    case ControllerType::kPid: return pid_json(c);
+    case ControllerType::kComputedTorque:
+    case ControllerType::kGravityPd: return dynamics_json(c);
+    default: return state_feedback_json(c);
+  }
 }
 
 Json observer_json(const std::optional<ObserverConfig>& o) {

@@ -12,6 +12,7 @@
 #include "daemon/config_reader.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
+#include "servoloop/dynamics/model.hpp"
 #include "servoloop/lti/place.hpp"
 #include "servoloop/lti/riccati.hpp"
 #include "servoloop/rt/telemetry.hpp"
@@ -309,6 +310,45 @@ StateFeedbackConfig read_state_feedback(const TableReader& r, ControllerType typ
   return f;
 }
 
+bool is_dynamics(ControllerType type) {
+  return type == ControllerType::kComputedTorque || type == ControllerType::kGravityPd;
+}
+
+// The URDF must load and its moving joints be the controller's joints, in order.
+void check_urdf(const TableReader& r, const DynamicsControllerConfig& d, const std::vector<std::string>& names) {
+  std::vector<std::string> urdf_joints;
+  try {
+    urdf_joints = dynamics::Model::from_urdf_file(d.urdf.string()).joint_names();
+  } catch (const Error& e) {
+    r.ctx().diag.error(r.find("urdf")->source(), r.key_path("urdf"), e.what());
+    return;
+  }
+  const std::vector<std::string>& wanted = d.urdf_joints.empty() ? names : d.urdf_joints;
+  if (urdf_joints == wanted) return;
+  std::vector<std::string_view> have(urdf_joints.begin(), urdf_joints.end());
+  std::vector<std::string_view> want(wanted.begin(), wanted.end());
+  r.ctx().diag.error(r.find("urdf")->source(), r.key_path("urdf"),
+                     "the URDF's moving joints are " + join_list(have, true) + " but the controller's joints are " +
+                         join_list(want, true) + "; list them in the URDF's order (or map them with urdf_joints)");
+}
+
+DynamicsControllerConfig read_dynamics(const TableReader& r, const std::vector<std::string>& names) {
+  DynamicsControllerConfig d;
+  const std::size_t n = names.size();
+  std::string urdf;
+  const bool have_urdf = r.read("urdf", urdf);
+  if (have_urdf) d.urdf = r.ctx().resolve(urdf);
+  r.read_numbers("kp", n, d.kp);
+  r.read_numbers("kd", n, d.kd);
+  r.read_numbers("gravity", 3, d.gravity);
+  if (r.read_names("urdf_joints", d.urdf_joints) && d.urdf_joints.size() != n) {
+    r.reject("urdf_joints", *r.find("urdf_joints"), std::to_string(n) + " names, one per joint");
+    d.urdf_joints.clear();
+  }
+  if (have_urdf && !names.empty()) check_urdf(r, d, names);
+  return d;
+}
+
 // The controller type written in the table, if it names one (the table's keys depend on it).
 std::optional<ControllerType> peek_type(const toml::table& t) {
   const auto* type = t.get_as<std::string>("type");
@@ -318,17 +358,21 @@ std::optional<ControllerType> peek_type(const toml::table& t) {
   return static_cast<ControllerType>(it - kControllerTypeNames.begin());
 }
 
-/// The controller table of a joint (n = 1, pid allowed) or a group of n joints.
-ControllerConfig read_controller(const TableReader& parent, const toml::table& t, Eigen::Index n, bool allow_pid) {
+/// The controller table of a joint (one name, pid allowed) or a group of joints.
+ControllerConfig read_controller(const TableReader& parent, const toml::table& t, const std::vector<std::string>& names,
+                                 bool allow_pid) {
+  const auto n = static_cast<Eigen::Index>(std::max<std::size_t>(names.size(), 1));
   const ControllerType peeked = peek_type(t).value_or(ControllerType::kPid);
   const bool pid = peeked == ControllerType::kPid;
-  const TableReader r(parent.ctx(), t, parent.key_path("controller"),
-                      table_spec(pid ? "joints.<name>.controller" : "<controller>"));
+  const std::string_view spec = pid ? "joints.<name>.controller" : is_dynamics(peeked) ? "<dynamics controller>" : "<controller>";
+  const TableReader r(parent.ctx(), t, parent.key_path("controller"), table_spec(spec));
   ControllerConfig c;
   r.read_choice("type", c.type);
-  if (pid) {
+  if (is_dynamics(peeked)) {
+    c.dynamics = read_dynamics(r, names);
+  } else if (pid) {
     if (!allow_pid && r.find("type", false) != nullptr) {
-      r.reject("type", *r.find("type"), "a group's controller is \"state_feedback\", \"lqr\" or \"place\"");
+      r.reject("type", *r.find("type"), "a group's controller is \"state_feedback\", \"lqr\", \"place\", \"computed_torque\" or \"gravity_pd\"");
     }
     c.pid = read_pid(r);
   } else {
@@ -388,7 +432,7 @@ JointConfig read_joint(std::string name, const TableReader& r) {
   r.read("torque_limit", j.torque_limit_nm);
   read_initial_setpoint(r, j, limits_ok);
   // Required unless a group runs the joint: read_groups() checks that once groups are known.
-  if (const toml::table* t = r.read_table("controller", false)) j.controller = read_controller(r, *t, 1, true);
+  if (const toml::table* t = r.read_table("controller", false)) j.controller = read_controller(r, *t, {j.name}, true);
   if (const toml::table* t = r.read_table("trajectory", false)) {
     j.trajectory = read_trajectory(TableReader(r.ctx(), *t, r.key_path("trajectory"),
                                                table_spec("joints.<name>.trajectory")),
@@ -477,7 +521,7 @@ GroupConfig read_group(std::string name, const TableReader& r, Config& config, c
     }
   }
   if (const toml::table* t = r.read_table("controller")) {
-    g.controller = read_controller(r, *t, static_cast<Eigen::Index>(std::max<std::size_t>(g.joints.size(), 1)), false);
+    g.controller = read_controller(r, *t, g.joints, false);
   }
   return g;
 }

@@ -261,6 +261,20 @@ bool TableReader::read_poles(std::string_view key, std::size_t count, std::vecto
   return true;
 }
 
+bool TableReader::read_numbers(std::string_view key, std::size_t count, std::vector<double>& out) const {
+  const toml::node* node = find(key);
+  if (node == nullptr) return false;
+  auto row = number_row(*node);
+  const Rule& rule = spec(key).rule;
+  if (!row || row->size() != count ||
+      std::any_of(row->begin(), row->end(), [&](double v) { return !in_bounds(rule, v); })) {
+    reject(key, *node, std::to_string(count) + " numbers");
+    return false;
+  }
+  out = std::move(*row);
+  return true;
+}
+
 bool TableReader::read_names(std::string_view key, std::vector<std::string>& out) const {
   const toml::node* node = find(key);
   if (node == nullptr) return false;

@@ -142,6 +142,9 @@ class TableReader {
   /// A kPoles key: count poles, complex ones as [re, im] and in conjugate pairs.
   bool read_poles(std::string_view key, std::size_t count, std::vector<std::complex<double>>& out) const;
 
+  /// A kNumberList key of exactly count finite numbers within the rule's bounds.
+  bool read_numbers(std::string_view key, std::size_t count, std::vector<double>& out) const;
+
   /// A kNameList key: distinct strings the rule accepts, at least one.
   bool read_names(std::string_view key, std::vector<std::string>& out) const;
 

@@ -212,6 +212,26 @@ constexpr std::array kStateFeedbackKeys{
             false, "closed-loop poles (place: required)"},
 };
 
+constexpr std::array kDynamicsControllerKeys{
+    KeySpec{"type", choice(kControllerTypeNames), true,
+            "\"computed_torque\" = tau = M(q) (qdd_d + kd e' + kp e) + C(q, qd) qd + g(q); "
+            "\"gravity_pd\" = tau = kp e + kd e' + g(q)"},
+    KeySpec{"urdf", string_of(path_text, "a file path"), true,
+            "URDF of the robot; relative to the config file's directory"},
+    KeySpec{"kp", {.kind = Kind::kNumberList, .min = 0, .form = "N numbers >= 0, one per joint"}, true,
+            "stiffness per joint (computed_torque: [1/s^2], the error's s^0 coefficient; gravity_pd: [N m/rad])"},
+    KeySpec{"kd", {.kind = Kind::kNumberList, .min = 0, .form = "N numbers >= 0, one per joint"}, true,
+            "damping per joint (computed_torque: [1/s]; gravity_pd: [N m s/rad])"},
+    KeySpec{"urdf_joints",
+            {.kind = Kind::kNameList, .form = "N URDF joint names, in the URDF's coordinate order"}, false,
+            "the URDF joint each joint is; the URDF's moving joints must be exactly these, in this order",
+            "the joints' own names"},
+    KeySpec{"gravity",
+            {.kind = Kind::kNumberList, .min = -kInf, .min_exclusive = true, .max_exclusive = true, .unit = "[m/s^2]",
+             .form = "3 finite numbers, the URDF base frame's x, y, z"},
+            false, "gravity acceleration in the URDF's base frame", "[0.0, 0.0, -9.81]"},
+};
+
 constexpr std::array kObserverKeys{
     KeySpec{"type", choice(kObserverTypeNames), true,
             "\"alpha_beta\" = steady-state alpha-beta tracker; \"kalman\" = Kalman filter on the "
@@ -230,7 +250,7 @@ constexpr std::array kGroupKeys{
             {.kind = Kind::kNameList, .form = "names of joints defined in [joints], each in one group at most",
              .accepts = plain_name},
             true, "the joints the group's controller runs, in its order"},
-    KeySpec{"controller", table(), true, "the group's controller (type state_feedback, lqr or place)"},
+    KeySpec{"controller", table(), true, "the group's controller (type state_feedback, lqr, place, computed_torque or gravity_pd)"},
 };
 
 constexpr std::array kTrajectoryKeys{
@@ -266,6 +286,15 @@ constexpr std::array kTables{
               "joint's torque_limit. lqr and place compute K when the file is loaded, so an "
               "unstabilizable model is reported with the offending eigenvalue.",
               kStateFeedbackKeys},
+    TableSpec{"<dynamics controller>",
+              "`[joints.<name>.controller]` or `[groups.<name>.controller]` with type = "
+              "\"computed_torque\" or \"gravity_pd\": a rigid-body model from a URDF (RNEA, CRBA; "
+              "docs/dynamics.md) cancels the arm's dynamics (computed_torque: the error obeys "
+              "e'' + kd e' + kp e = 0) or its gravity (gravity_pd). The URDF is loaded when the "
+              "file is, and its moving joints must be the group's joints in order. Torques are "
+              "clamped to each joint's torque_limit; the setpoints' acceleration is the "
+              "feedforward qdd_d.",
+              kDynamicsControllerKeys},
     TableSpec{"joints.<name>.trajectory",
               "Optional. When present, each cycle a jerk-limited filter moves the joint's setpoint "
               "(position, velocity, acceleration) towards the client's position, which becomes a "
@@ -310,6 +339,7 @@ std::string describe_kind(const Rule& rule) {
     case Kind::kMatrixOrList: return "an array of rows of finite numbers, or one array of finite numbers";
     case Kind::kPoles: return "an array of numbers or [re, im] pairs";
     case Kind::kNameList: return "an array of strings";
+    case Kind::kNumberList: return "an array of numbers";
   }
   return "?";
 }
@@ -337,7 +367,7 @@ std::string describe(const Rule& rule) {
   if (!rule.form.empty()) {
     const bool is_text = rule.kind == Kind::kString || rule.kind == Kind::kNamedTables ||
                          rule.kind == Kind::kMatrix || rule.kind == Kind::kMatrixOrList || rule.kind == Kind::kPoles ||
-                         rule.kind == Kind::kNameList;
+                         rule.kind == Kind::kNameList || rule.kind == Kind::kNumberList;
     out.append(is_text ? ": " : ", ").append(rule.form);
   }
   if (!rule.unit.empty()) out.append(" ").append(rule.unit);

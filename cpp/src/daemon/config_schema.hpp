@@ -26,6 +26,7 @@ enum class Kind : std::uint8_t {
   kMatrixOrList,   ///< a matrix, or an array of finite numbers meaning its diagonal
   kPoles,          ///< an array of numbers or [re, im] pairs
   kNameList,       ///< an array of distinct strings accepted by `accepts`
+  kNumberList,     ///< an array of finite numbers in [min, max] (`form` gives the length)
 };
 
 inline constexpr double kInf = std::numeric_limits<double>::infinity();

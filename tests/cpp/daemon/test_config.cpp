@@ -585,8 +585,9 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
     }
     return nullptr;
   };
-  // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, trajectory
-  ASSERT_EQ(keys.size(), 6u + 7u + 2u + 3u + 3u + 12u + 4u + 15u + 5u + 2u + 7u + 3u);
+  // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, dynamics,
+  // trajectory
+  ASSERT_EQ(keys.size(), 6u + 7u + 2u + 3u + 3u + 12u + 4u + 15u + 5u + 2u + 7u + 6u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

@@ -4,11 +4,16 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Eigenvalues>
+#include <algorithm>
+#include <array>
 #include <cmath>
 #include <string>
 
 #include "daemon/estimators.hpp"
 #include "daemon/factories.hpp"
+#include "servoloop/dynamics/algorithms.hpp"
+#include "servoloop/dynamics/data.hpp"
+#include "servoloop/dynamics/model.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/lti/observers.hpp"
@@ -210,4 +215,63 @@ TEST(ConfigObserver, EstimatorsTrackARampAndIgnoreNaN) {
     EXPECT_TRUE(std::isfinite(est->position_rad()));
   }
   EXPECT_EQ(make_estimator(parse_config(with(pid)).joints[0], 1000.0), nullptr);
+}
+
+TEST(ConfigDynamics, AComputedTorqueGroupLoadsItsUrdfAndCancelsGravity) {
+  const std::string urdf = std::string(SERVOLOOP_TEST_DATA) + "/urdf/planar2.urdf";
+  const Config c = parse_config(with(R"(
+[groups.arm]
+joints = ["shoulder", "elbow"]
+[groups.arm.controller]
+type = "computed_torque"
+urdf = ")" + urdf + R"("
+kp = [100, 100]
+kd = [20, 20]
+gravity = [0, -9.81, 0]
+)"));
+  ASSERT_EQ(c.groups.size(), 1u);
+  EXPECT_EQ(c.groups[0].controller.type, ControllerType::kComputedTorque);
+  auto controller = make_group_controller(c.groups[0], c);
+  // At a setpoint equal to the state and at rest, computed torque is exactly gravity.
+  std::array<servoloop::drivers::JointState, 2> states{};
+  states[0].position_rad = 0.3;
+  states[1].position_rad = -0.7;
+  const std::array<servoloop::control::Setpoint, 2> setpoints{servoloop::control::Setpoint{0.3, 0, 0, 0},
+                                                               servoloop::control::Setpoint{-0.7, 0, 0, 0}};
+  std::array<servoloop::drivers::JointCommand, 2> out{};
+  servoloop::test::AllocationGuard guard;
+  controller->update(states, setpoints, out);
+  EXPECT_EQ(guard.count(), 0u);
+  auto model = servoloop::dynamics::Model::from_urdf_file(urdf);
+  model.set_gravity({0.0, -9.81, 0.0});
+  servoloop::dynamics::Data data(model);
+  const Eigen::Vector2d q(0.3, -0.7);
+  const Eigen::VectorXd g = servoloop::dynamics::gravity(model, data, q);
+  EXPECT_NEAR(out[0].torque_nm, std::clamp(g(0), -5.0, 5.0), 1e-12);
+  EXPECT_NEAR(out[1].torque_nm, std::clamp(g(1), -3.0, 3.0), 1e-12);
+  EXPECT_NE(g(1), 0.0);
+}
+
+TEST(ConfigDynamics, JointsMustBeTheUrdfsMovingJointsInOrder) {
+  const std::string urdf = std::string(SERVOLOOP_TEST_DATA) + "/urdf/planar2.urdf";
+  const std::string order = error_of(with(R"(
+[groups.arm]
+joints = ["elbow", "shoulder"]
+[groups.arm.controller]
+type = "gravity_pd"
+urdf = ")" + urdf + R"("
+kp = [1, 1]
+kd = [0.1, 0.1]
+)"));
+  EXPECT_TRUE(contains(order, "the URDF's moving joints are \"shoulder\", \"elbow\"")) << order;
+  const std::string missing = error_of(with(std::string(kElbowPid) + R"(
+[joints.shoulder.controller]
+type = "gravity_pd"
+urdf = "no/such.urdf"
+kp = [1]
+kd = [0.1, 0.2]
+)"));
+  EXPECT_TRUE(contains(missing, "joints.shoulder.controller.urdf:")) << missing;
+  EXPECT_TRUE(contains(missing, "joints.shoulder.controller.kd: expected an array of numbers")) << missing;
+  EXPECT_TRUE(contains(missing, "1 numbers")) << missing;
 }

@@ -26,9 +26,10 @@ enum class Protocol : std::uint8_t { kMit, kOdrive, kCia402 };
 inline constexpr std::array<std::string_view, 3> kProtocolNames{"mit", "odrive", "cia402"};
 
 /// Controller kind of a joint or group (value of `controller.type`).
-enum class ControllerType : std::uint8_t { kPid, kStateFeedback, kLqr, kPlace };
+enum class ControllerType : std::uint8_t { kPid, kStateFeedback, kLqr, kPlace, kComputedTorque, kGravityPd };
 /// TOML spelling of each ControllerType, indexed by its value.
-inline constexpr std::array<std::string_view, 4> kControllerTypeNames{"pid", "state_feedback", "lqr", "place"};
+inline constexpr std::array<std::string_view, 6> kControllerTypeNames{"pid",   "state_feedback",  "lqr",
+                                                                      "place", "computed_torque", "gravity_pd"};
 
 /// Estimator in front of a joint's controller (value of `joints.<name>.observer.type`).
 enum class ObserverType : std::uint8_t { kAlphaBeta, kKalman };
@@ -135,11 +136,22 @@ struct StateFeedbackConfig {
   std::vector<std::complex<double>> poles;  ///< closed-loop poles [1/s] (place)
 };
 
+/// A model-based controller (type "computed_torque" or "gravity_pd") of N joints whose rigid-body
+/// model is a URDF: the joints, in order, are the URDF's moving joints in coordinate order.
+struct DynamicsControllerConfig {
+  std::filesystem::path urdf;       ///< URDF file, resolved against the config file's directory
+  std::vector<double> kp;           ///< per-joint stiffness [1/s^2 for computed_torque; N m/rad for gravity_pd]
+  std::vector<double> kd;           ///< per-joint damping [1/s; N m s/rad]
+  std::vector<std::string> urdf_joints;  ///< the URDF joint of each joint; empty = the same names
+  std::vector<double> gravity{0.0, 0.0, -9.81};  ///< in the URDF base frame [m/s^2]
+};
+
 /// `[joints.<name>.controller]` or `[groups.<name>.controller]`.
 struct ControllerConfig {
   ControllerType type = ControllerType::kPid;  ///< which controller runs the joint(s)
   PidConfig pid;                               ///< gains when type == kPid
   StateFeedbackConfig state_feedback;          ///< when type is state_feedback, lqr or place
+  DynamicsControllerConfig dynamics;           ///< when type is computed_torque or gravity_pd
 };
 
 /// `[joints.<name>.observer]`: position and velocity estimated from the measured position, and
