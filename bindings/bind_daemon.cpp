@@ -1,8 +1,12 @@
 // The daemon area: configuration loading/validation (bind_config); more daemon bindings join
 // bind_daemon as they are written.
+#include <pybind11/complex.h>
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
+#include <pybind11/typing.h>
 
 #include <map>
 
@@ -33,6 +37,15 @@ ParseOptions parse_options(const std::optional<std::map<std::string, std::vector
 
 std::string enum_name(std::string_view name) { return std::string(name); }
 
+// A matrix of the config as a read-only numpy view kept alive by its owner, or None when the
+// controller type does not use it (left empty by the parser).
+template <Eigen::MatrixXd StateFeedbackConfig::*Member>
+py::typing::Optional<py::array_t<double>> matrix_or_none(const py::object& self) {
+  const Eigen::MatrixXd& m = self.cast<const StateFeedbackConfig&>().*Member;
+  if (m.size() == 0) return py::none();
+  return py::cast(m, py::return_value_policy::reference_internal, self);
+}
+
 void bind_sections(py::module_& m) {
   py::class_<LoopConfig>(m, "LoopConfig", "[loop]: the control thread (read-only)")
       .def_readonly("rate_hz", &LoopConfig::rate_hz, "control rate [Hz]")
@@ -42,7 +55,9 @@ void bind_sections(py::module_& m) {
       .def_readonly("watchdog_cycles", &LoopConfig::watchdog_cycles,
                     "consecutive cycles without feedback before a fault")
       .def_readonly("overrun_limit", &LoopConfig::overrun_limit,
-                    "consecutive overruns before a fault; 0 = count only");
+                    "consecutive overruns before a fault; 0 = count only")
+      .def_readonly("tx_blocked_cycles", &LoopConfig::tx_blocked_cycles,
+                    "consecutive cycles a bus refuses frames before a fault");
 
   py::class_<SocketConfig>(m, "SocketConfig", "[socket]: the control socket (read-only)")
       .def_readonly("path", &SocketConfig::path, "Unix socket path")
@@ -63,6 +78,7 @@ void bind_sections(py::module_& m) {
       .def_readonly("name", &BusConfig::name, "bus name (the table key)")
       .def_readonly("interface", &BusConfig::interface, "Linux network interface")
       .def_readonly("fd", &BusConfig::fd, "CAN FD enabled")
+      .def_readonly("sync", &BusConfig::sync, "a CANopen SYNC follows each cycle's command frames")
       .def("__repr__", [](const BusConfig& b) {
         return "BusConfig(name=" + std::string(py::repr(py::str(b.name))) + ", interface=" +
                std::string(py::repr(py::str(b.interface))) + ")";
@@ -74,36 +90,117 @@ void bind_sections(py::module_& m) {
       .def_readonly("kd", &PidConfig::kd, "derivative gain [N m s/rad]")
       .def_readonly("tf", &PidConfig::tf, "derivative filter time constant [s]; 0 = unfiltered")
       .def_property_readonly("derivative", [](const PidConfig& p) { return enum_name(to_string(p.derivative)); },
-                             "'measured' or 'filtered'")
+                             "'filtered', 'moving_average' or 'measured'")
+      .def_readonly("derivative_window", &PidConfig::derivative_window,
+                    "samples averaged when derivative == 'moving_average'")
       .def_property_readonly("anti_windup", [](const PidConfig& p) { return enum_name(to_string(p.anti_windup)); },
                              "'none', 'clamp' or 'back_calculation'")
       .def_readonly("tt", &PidConfig::tt, "back-calculation tracking time [s]; 0 = automatic")
       .def_readonly("integral_limit", &PidConfig::integral_limit, "bound on |I| [N m]; inf = unbounded")
       .def_readonly("b", &PidConfig::b, "setpoint weight of the P term")
-      .def_readonly("c", &PidConfig::c, "setpoint weight of the D term");
+      .def_readonly("c", &PidConfig::c, "setpoint weight of the D term")
+      .def_readonly("torque_rate_limit", &PidConfig::torque_rate_limit,
+                    "bound on |d torque/dt| [N m/s]; inf = unbounded")
+      .def_readonly("deadband", &PidConfig::deadband, "dead zone on the position error [rad]")
+      .def_readonly("continuous", &PidConfig::continuous,
+                    "continuous joint: position errors wrapped to [-pi, pi]");
 
-  py::class_<ControllerConfig>(m, "ControllerConfig", "[joints.<name>.controller] (read-only)")
+  py::class_<DriveConfig>(m, "DriveConfig", "[joints.<name>.drive]: drive units -> joint units (read-only)")
+      .def_readonly("gear_ratio", &DriveConfig::gear_ratio, "motor turns per joint turn")
+      .def_readonly("increments_per_rev", &DriveConfig::increments_per_rev,
+                    "cia402: position increments per motor turn (608Fh)")
+      .def_readonly("rated_torque", &DriveConfig::rated_torque, "cia402: motor rated torque 6076h [N m]")
+      .def_readonly("heartbeat_ms", &DriveConfig::heartbeat_ms, "cia402: heartbeat period asked of the node [ms]");
+
+  py::class_<TrajectoryConfig>(m, "TrajectoryConfig",
+                               "[joints.<name>.trajectory]: jerk-limited setpoint filter limits (read-only)")
+      .def_readonly("max_velocity", &TrajectoryConfig::max_velocity, "[rad/s]")
+      .def_readonly("max_acceleration", &TrajectoryConfig::max_acceleration, "[rad/s^2]")
+      .def_readonly("max_jerk", &TrajectoryConfig::max_jerk, "[rad/s^3]");
+
+  py::class_<ObserverConfig>(m, "ObserverConfig",
+                             "[joints.<name>.observer]: estimator in front of the controller (read-only)")
+      .def_property_readonly("type", [](const ObserverConfig& o) { return enum_name(to_string(o.type)); },
+                             "'alpha_beta' or 'kalman'")
+      .def_readonly("alpha", &ObserverConfig::alpha, "alpha_beta position gain; 0 = from accel_std and resolution")
+      .def_readonly("beta", &ObserverConfig::beta, "alpha_beta velocity gain; 0 = from accel_std and resolution")
+      .def_readonly("accel_std", &ObserverConfig::accel_std, "white acceleration noise of the model [rad/s^2]")
+      .def_readonly("resolution", &ObserverConfig::resolution,
+                    "encoder resolution [rad] (quantization noise q^2/12); 0 = the drive's");
+
+  py::class_<StateFeedbackConfig>(
+      m, "StateFeedbackConfig",
+      "tau = tau_ff + K (x_ref - x) on x = [positions, velocities] (read-only); lqr and place designed K at load")
+      .def_property_readonly("gain", matrix_or_none<&StateFeedbackConfig::gain>,
+                             "K, N x 2N [N m/rad | N m s/rad] (numpy, read-only)")
+      .def_property_readonly("a", matrix_or_none<&StateFeedbackConfig::a>,
+                             "model A, 2N x 2N (lqr, place); None for state_feedback")
+      .def_property_readonly("b", matrix_or_none<&StateFeedbackConfig::b>,
+                             "model B, 2N x N [1/(kg m^2)] (lqr, place); None for state_feedback")
+      .def_property_readonly("q", matrix_or_none<&StateFeedbackConfig::q>, "state weight, 2N x 2N (lqr); else None")
+      .def_property_readonly("r", matrix_or_none<&StateFeedbackConfig::r>, "input weight, N x N (lqr); else None")
+      .def_property_readonly(
+          "poles",
+          [](const StateFeedbackConfig& f) -> std::optional<std::vector<std::complex<double>>> {
+            if (f.poles.empty()) return std::nullopt;
+            return f.poles;
+          },
+          "closed-loop poles [1/s] as complex numbers (place); else None");
+
+  py::class_<ControllerConfig>(m, "ControllerConfig", "[joints.<name>.controller] or [groups.<name>.controller] (read-only)")
       .def_property_readonly("type", [](const ControllerConfig& c) { return enum_name(to_string(c.type)); },
-                             "controller kind: 'pid'")
-      .def_readonly("pid", &ControllerConfig::pid, "PID gains when type == 'pid'");
+                             "'pid', 'state_feedback', 'lqr' or 'place'")
+      .def_readonly("pid", &ControllerConfig::pid, "PID gains when type == 'pid'")
+      .def_property_readonly(
+          "state_feedback",
+          [](const py::object& self) -> py::typing::Optional<StateFeedbackConfig> {
+            const auto& c = self.cast<const ControllerConfig&>();
+            const bool feedback = c.type == ControllerType::kStateFeedback || c.type == ControllerType::kLqr ||
+                                  c.type == ControllerType::kPlace;
+            if (!feedback) return py::none();
+            return py::cast(c.state_feedback, py::return_value_policy::reference_internal, self);
+          },
+          "the state-feedback law when type is 'state_feedback', 'lqr' or 'place'; else None");
 
   py::class_<JointConfig>(m, "JointConfig", "[joints.<name>]: one joint and its drive (read-only)")
       .def_readonly("name", &JointConfig::name, "joint name (the table key)")
       .def_readonly("bus", &JointConfig::bus, "name of the bus the drive is on")
       .def_property_readonly("protocol", [](const JointConfig& j) { return enum_name(to_string(j.protocol)); },
-                             "drive protocol: 'mit'")
+                             "drive protocol: 'mit', 'odrive' or 'cia402'")
       .def_readonly("node_id", &JointConfig::node_id, "node id on the bus")
       .def_readonly("model", &JointConfig::model, "drive model as written, e.g. 'AK80-6'")
+      .def_readonly("drive", &JointConfig::drive, "unit mapping of odrive and cia402 drives")
       .def_readonly("position_min_rad", &JointConfig::position_min_rad, "lower position limit [rad]")
       .def_readonly("position_max_rad", &JointConfig::position_max_rad, "upper position limit [rad]")
       .def_readonly("velocity_limit_rad_s", &JointConfig::velocity_limit_rad_s, "|velocity| limit [rad/s]")
       .def_readonly("torque_limit_nm", &JointConfig::torque_limit_nm, "|torque| limit [N m]")
       .def_readonly("initial_setpoint_rad", &JointConfig::initial_setpoint_rad,
                     "setpoint at enable [rad]; None = hold the position measured at enable")
-      .def_readonly("controller", &JointConfig::controller, "the joint's controller")
+      .def_readonly("controller", &JointConfig::controller, "the joint's controller (unused when in a group)")
+      .def_readonly("trajectory", &JointConfig::trajectory,
+                    "TrajectoryConfig, or None when setpoints are used as sent")
+      .def_readonly("observer", &JointConfig::observer,
+                    "ObserverConfig, or None when the controller sees the drive's values")
+      .def_property_readonly(
+          "group",
+          [](const JointConfig& j) -> std::optional<std::string> {
+            if (j.group.empty()) return std::nullopt;
+            return j.group;
+          },
+          "name of the group whose controller runs the joint, or None")
       .def("__repr__", [](const JointConfig& j) {
         return "JointConfig(name=" + std::string(py::repr(py::str(j.name))) + ", bus=" +
                std::string(py::repr(py::str(j.bus))) + ", node_id=" + std::to_string(j.node_id) + ")";
+      });
+
+  py::class_<GroupConfig>(m, "GroupConfig", "[groups.<name>]: one controller for several joints (read-only)")
+      .def_readonly("name", &GroupConfig::name, "group name (the table key)")
+      .def_readonly("joints", &GroupConfig::joints, "member joint names, in the controller's state order")
+      .def_readonly("indices", &GroupConfig::indices, "their joint indices (positions in Config.joints)")
+      .def_readonly("controller", &GroupConfig::controller, "the group's controller (not 'pid')")
+      .def("__repr__", [](const GroupConfig& g) {
+        return "GroupConfig(name=" + std::string(py::repr(py::str(g.name))) + ", joints=" +
+               std::string(py::repr(py::cast(g.joints))) + ")";
       });
 }
 
@@ -115,6 +212,7 @@ void bind_document(py::module_& m) {
       .def_readonly("telemetry", &Config::telemetry)
       .def_readonly("buses", &Config::buses, "list of BusConfig, in file order")
       .def_readonly("joints", &Config::joints, "list of JointConfig, in file order (= joint index)")
+      .def_readonly("groups", &Config::groups, "list of GroupConfig, in file order")
       .def_readonly("warnings", &Config::warnings, "legal but suspicious settings, one message each")
       .def("find_joint", &Config::find_joint, py::arg("name"), py::return_value_policy::reference_internal,
            "the JointConfig called name, or None")

@@ -10,7 +10,8 @@ import pathlib
 import typing
 from . import lti
 from . import trajectory
-__all__: list[str] = ['AntiWindup', 'Bus', 'BusConfig', 'CanError', 'Config', 'ConfigError', 'ControllerConfig', 'DerivativeMode', 'Error', 'Filter', 'Frame', 'JointConfig', 'LoopConfig', 'Pid', 'PidCompat', 'PidConfig', 'PidParams', 'ProtocolError', 'RealtimeError', 'SendStatus', 'SocketCanBus', 'SocketConfig', 'TelemetryConfig', 'TimeoutError', 'VirtualBus', 'VirtualBusHub', 'config_reference_markdown', 'config_schema', 'default_socket_path', 'load_config', 'lti', 'mit_decode_command', 'mit_decode_reply', 'mit_encode_command', 'mit_encode_reply', 'mit_enter_frame', 'mit_exit_frame', 'mit_known_models', 'mit_model_limits', 'mit_zero_frame', 'parse_anti_windup', 'parse_config', 'parse_derivative_mode', 'parse_pid_compat', 'trajectory']
+from . import dynamics
+__all__: list[str] = ['AntiWindup', 'Bus', 'BusConfig', 'CanError', 'Config', 'ConfigError', 'ControllerConfig', 'DerivativeMode', 'DriveConfig', 'Error', 'Filter', 'Frame', 'GroupConfig', 'JointConfig', 'LoopConfig', 'ObserverConfig', 'Pid', 'PidCompat', 'PidConfig', 'PidParams', 'ProtocolError', 'RealtimeError', 'SendStatus', 'SocketCanBus', 'SocketConfig', 'StateFeedbackConfig', 'TelemetryConfig', 'TimeoutError', 'TrajectoryConfig', 'VirtualBus', 'VirtualBusHub', 'config_reference_markdown', 'config_schema', 'default_socket_path', 'dynamics', 'load_config', 'lti', 'mit_decode_command', 'mit_decode_reply', 'mit_encode_command', 'mit_encode_reply', 'mit_enter_frame', 'mit_exit_frame', 'mit_known_models', 'mit_model_limits', 'mit_zero_frame', 'parse_anti_windup', 'parse_config', 'parse_derivative_mode', 'parse_pid_compat', 'trajectory']
 class Error(RuntimeError):
     pass
 class ConfigError(Error):
@@ -719,6 +720,11 @@ class LoopConfig:
         control rate [Hz]
         """
     @property
+    def tx_blocked_cycles(self) -> int:
+        """
+        consecutive cycles a bus refuses frames before a fault
+        """
+    @property
     def watchdog_cycles(self) -> int:
         """
         consecutive cycles without feedback before a fault
@@ -777,6 +783,11 @@ class BusConfig:
         """
         bus name (the table key)
         """
+    @property
+    def sync(self) -> bool:
+        """
+        a CANopen SYNC follows each cycle's command frames
+        """
 class PidConfig:
     """
     2-DOF PID gains of a joint controller (read-only)
@@ -797,9 +808,24 @@ class PidConfig:
         setpoint weight of the D term
         """
     @property
+    def continuous(self) -> bool:
+        """
+        continuous joint: position errors wrapped to [-pi, pi]
+        """
+    @property
+    def deadband(self) -> float:
+        """
+        dead zone on the position error [rad]
+        """
+    @property
     def derivative(self) -> str:
         """
-        'measured' or 'filtered'
+        'filtered', 'moving_average' or 'measured'
+        """
+    @property
+    def derivative_window(self) -> int:
+        """
+        samples averaged when derivative == 'moving_average'
         """
     @property
     def integral_limit(self) -> float:
@@ -827,13 +853,124 @@ class PidConfig:
         derivative filter time constant [s]; 0 = unfiltered
         """
     @property
+    def torque_rate_limit(self) -> float:
+        """
+        bound on |d torque/dt| [N m/s]; inf = unbounded
+        """
+    @property
     def tt(self) -> float:
         """
         back-calculation tracking time [s]; 0 = automatic
         """
+class DriveConfig:
+    """
+    [joints.<name>.drive]: drive units -> joint units (read-only)
+    """
+    @property
+    def gear_ratio(self) -> float:
+        """
+        motor turns per joint turn
+        """
+    @property
+    def heartbeat_ms(self) -> int:
+        """
+        cia402: heartbeat period asked of the node [ms]
+        """
+    @property
+    def increments_per_rev(self) -> float:
+        """
+        cia402: position increments per motor turn (608Fh)
+        """
+    @property
+    def rated_torque(self) -> float:
+        """
+        cia402: motor rated torque 6076h [N m]
+        """
+class TrajectoryConfig:
+    """
+    [joints.<name>.trajectory]: jerk-limited setpoint filter limits (read-only)
+    """
+    @property
+    def max_acceleration(self) -> float:
+        """
+        [rad/s^2]
+        """
+    @property
+    def max_jerk(self) -> float:
+        """
+        [rad/s^3]
+        """
+    @property
+    def max_velocity(self) -> float:
+        """
+        [rad/s]
+        """
+class ObserverConfig:
+    """
+    [joints.<name>.observer]: estimator in front of the controller (read-only)
+    """
+    @property
+    def accel_std(self) -> float:
+        """
+        white acceleration noise of the model [rad/s^2]
+        """
+    @property
+    def alpha(self) -> float:
+        """
+        alpha_beta position gain; 0 = from accel_std and resolution
+        """
+    @property
+    def beta(self) -> float:
+        """
+        alpha_beta velocity gain; 0 = from accel_std and resolution
+        """
+    @property
+    def resolution(self) -> float:
+        """
+        encoder resolution [rad] (quantization noise q^2/12); 0 = the drive's
+        """
+    @property
+    def type(self) -> str:
+        """
+        'alpha_beta' or 'kalman'
+        """
+class StateFeedbackConfig:
+    """
+    tau = tau_ff + K (x_ref - x) on x = [positions, velocities] (read-only); lqr and place designed K at load
+    """
+    @property
+    def a(self) -> numpy.typing.NDArray[numpy.float64] | None:
+        """
+        model A, 2N x 2N (lqr, place); None for state_feedback
+        """
+    @property
+    def b(self) -> numpy.typing.NDArray[numpy.float64] | None:
+        """
+        model B, 2N x N [1/(kg m^2)] (lqr, place); None for state_feedback
+        """
+    @property
+    def gain(self) -> numpy.typing.NDArray[numpy.float64] | None:
+        """
+        K, N x 2N [N m/rad | N m s/rad] (numpy, read-only)
+        """
+    @property
+    def poles(self) -> list[complex] | None:
+        """
+        closed-loop poles [1/s] as complex numbers (place); else None
+        """
+    @property
+    def q(self) -> numpy.typing.NDArray[numpy.float64] | None:
+        """
+        state weight, 2N x 2N (lqr); else None
+        """
+    @property
+    def r(self) -> numpy.typing.NDArray[numpy.float64] | None:
+        """
+        input weight, N x N (lqr); else None
+        """
 class ControllerConfig:
     """
-    [joints.<name>.controller] (read-only)
+    [joints.<name>.controller] or [groups.<name>.controller] (read-only)
     """
     @property
     def pid(self) -> PidConfig:
@@ -841,9 +978,14 @@ class ControllerConfig:
         PID gains when type == 'pid'
         """
     @property
+    def state_feedback(self) -> StateFeedbackConfig | None:
+        """
+        the state-feedback law when type is 'state_feedback', 'lqr' or 'place'; else None
+        """
+    @property
     def type(self) -> str:
         """
-        controller kind: 'pid'
+        'pid', 'state_feedback', 'lqr' or 'place'
         """
 class JointConfig:
     """
@@ -859,7 +1001,17 @@ class JointConfig:
     @property
     def controller(self) -> ControllerConfig:
         """
-        the joint's controller
+        the joint's controller (unused when in a group)
+        """
+    @property
+    def drive(self) -> DriveConfig:
+        """
+        unit mapping of odrive and cia402 drives
+        """
+    @property
+    def group(self) -> str | None:
+        """
+        name of the group whose controller runs the joint, or None
         """
     @property
     def initial_setpoint_rad(self) -> float | None:
@@ -882,6 +1034,11 @@ class JointConfig:
         node id on the bus
         """
     @property
+    def observer(self) -> ObserverConfig | None:
+        """
+        ObserverConfig, or None when the controller sees the drive's values
+        """
+    @property
     def position_max_rad(self) -> float:
         """
         upper position limit [rad]
@@ -894,7 +1051,7 @@ class JointConfig:
     @property
     def protocol(self) -> str:
         """
-        drive protocol: 'mit'
+        drive protocol: 'mit', 'odrive' or 'cia402'
         """
     @property
     def torque_limit_nm(self) -> float:
@@ -902,9 +1059,40 @@ class JointConfig:
         |torque| limit [N m]
         """
     @property
+    def trajectory(self) -> TrajectoryConfig | None:
+        """
+        TrajectoryConfig, or None when setpoints are used as sent
+        """
+    @property
     def velocity_limit_rad_s(self) -> float:
         """
         |velocity| limit [rad/s]
+        """
+class GroupConfig:
+    """
+    [groups.<name>]: one controller for several joints (read-only)
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def controller(self) -> ControllerConfig:
+        """
+        the group's controller (not 'pid')
+        """
+    @property
+    def indices(self) -> list[int]:
+        """
+        their joint indices (positions in Config.joints)
+        """
+    @property
+    def joints(self) -> list[str]:
+        """
+        member joint names, in the controller's state order
+        """
+    @property
+    def name(self) -> str:
+        """
+        group name (the table key)
         """
 class Config:
     """
@@ -932,6 +1120,11 @@ class Config:
     def buses(self) -> list[BusConfig]:
         """
         list of BusConfig, in file order
+        """
+    @property
+    def groups(self) -> list[GroupConfig]:
+        """
+        list of GroupConfig, in file order
         """
     @property
     def joints(self) -> list[JointConfig]:
