@@ -33,6 +33,6 @@ def public(module: types.ModuleType) -> set[str]:
 def test_every_bound_name_has_a_stub():
     assert (STUBS.parent / "py.typed").exists()
     missing = public(_core) - stub_names(STUBS / "__init__.pyi")
-    for sub in ("lti", "trajectory"):
+    for sub in ("lti", "trajectory", "dynamics"):
         missing |= {f"{sub}.{n}" for n in public(getattr(_core, sub)) - stub_names(STUBS / f"{sub}.pyi")}
     assert not missing, f"regenerate with tools/gen_stubs.sh; missing: {sorted(missing)}"
