@@ -2,6 +2,7 @@
 // answering on one or more SocketCAN interfaces (usually vcan), one thread per interface.
 //
 //   servoloop-sim --bus vcan0 --motor [protocol=P,][bus=IFACE,]id=1[,key=value...] [--motor ...]
+//                 [--robot urdf=FILE,ids=1:2[,bus=IFACE][,gravity=X:Y:Z][,viscous=B][,model=M]]
 //                 [--substep-us 100] [--duration S] [--state-file PATH] [--verbose]
 //
 // Prints "servoloop-sim: ready on IFACE[,IFACE...] (motors: N)" once it answers, and on exit (SIGINT,
@@ -12,6 +13,7 @@
 
 #include <pthread.h>
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <charconv>
@@ -35,6 +37,8 @@
 #include "servoloop/can/socketcan_bus.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
+#include "servoloop/dynamics/model.hpp"
+#include "servoloop/sim/robot_plant.hpp"
 #include "servoloop/sim/sim_config.hpp"
 #include "servoloop/sim/sim_runner.hpp"
 
@@ -58,10 +62,14 @@ extern "C" void on_dump(int) { g_dump.store(true); }
 
 constexpr const char* kUsage =
     "usage: servoloop-sim --bus IFACE --motor [protocol=P,][bus=IFACE,]id=N[,key=value...] [--motor ...]\n"
+    "                     [--robot urdf=FILE,ids=N:N...[,bus=IFACE][,gravity=X:Y:Z][,viscous=B][,model=M]]\n"
     "                     [--substep-us US] [--duration S] [--state-file PATH] [--verbose]\n"
     "  --bus IFACE        SocketCAN interface a motor answers on unless its spec says bus= (e.g. vcan0)\n"
     "  --motor SPEC       one simulated drive; keys of every protocol: %s\n"
     "                     and each protocol's own (protocol=mit when not given):\n%s"
+    "  --robot SPEC       a URDF robot integrated as one rigid-body plant (ABA) whose moving joints\n"
+    "                     are MIT drives with ids= in the URDF's joint order; gravity [m/s^2] default\n"
+    "                     0:0:-9.81, viscous friction b [N m s/rad] per joint default 0, model default AK80-6\n"
     "  --substep-us US    integration sub-step, integer 10..10000 microseconds (default 100)\n"
     "  --duration S       stop after S seconds (default: run until SIGINT/SIGTERM)\n"
     "  --state-file PATH  write the state JSON here at exit and on SIGUSR1\n"
@@ -73,9 +81,18 @@ struct UsageError : std::exception {
   std::string message;
 };
 
+/// One --robot: the model and the MIT drive spec of each of its joints (coordinate order).
+struct RobotSpec {
+  std::string text;
+  servoloop::dynamics::Model model;
+  double viscous = 0.0;                 // [N m s/rad]
+  std::vector<MotorSpec> joints;
+};
+
 struct Options {
   std::string bus;
   std::vector<MotorSpec> motors;
+  std::vector<RobotSpec> robots;
   std::int64_t substep_ns = 100'000;
   std::optional<double> duration_s;
   std::string state_file;
@@ -94,6 +111,87 @@ std::optional<long long> parse_int(std::string_view s) {
   const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
   if (s.empty() || ec != std::errc{} || end != s.data() + s.size()) return std::nullopt;
   return v;
+}
+
+constexpr std::string_view kRobotKeys = "urdf, ids, bus, gravity, viscous, model";
+
+/// "a:b:c" as numbers; nullopt when any part is not a finite number.
+std::optional<std::vector<double>> parse_list(std::string_view s) {
+  std::vector<double> out;
+  for (std::size_t start = 0;;) {
+    const std::size_t end = std::min(s.find(':', start), s.size());
+    const auto v = parse_double(s.substr(start, end - start));
+    if (!v) return std::nullopt;
+    out.push_back(*v);
+    if (end == s.size()) return out;
+    start = end + 1;
+  }
+}
+
+RobotSpec parse_robot_spec(std::string_view text) {
+  const std::string who = "--robot '" + std::string(text) + "'";
+  const auto bad = [&](std::string_view key, std::string_view value, std::string_view accepted) {
+    return UsageError(who + ": " + std::string(key) + "='" + std::string(value) + "' is invalid (accepted: " +
+                      std::string(accepted) + ")");
+  };
+  std::string urdf, bus, model = std::string(servoloop::sim::kDefaultSimMitModel);
+  std::vector<double> ids, gravity{0.0, 0.0, -9.81};
+  double viscous = 0.0;
+  for (std::size_t start = 0; start <= text.size();) {
+    const std::size_t end = std::min(text.find(',', start), text.size());
+    const std::string_view item = text.substr(start, end - start);
+    start = end + 1;
+    const std::size_t eq = item.find('=');
+    if (eq == std::string_view::npos) throw UsageError(who + ": '" + std::string(item) + "' is not key=value (keys: " + std::string(kRobotKeys) + ")");
+    const std::string_view key = item.substr(0, eq), value = item.substr(eq + 1);
+    if (key == "urdf") {
+      urdf = std::string(value);
+    } else if (key == "bus") {
+      bus = std::string(value);
+    } else if (key == "model") {
+      model = std::string(value);
+    } else if (key == "ids") {
+      const auto v = parse_list(value);
+      if (!v) throw bad(key, value, "node ids separated by ':', e.g. 1:2");
+      ids = *v;
+    } else if (key == "gravity") {
+      const auto v = parse_list(value);
+      if (!v || v->size() != 3) throw bad(key, value, "X:Y:Z [m/s^2], e.g. 0:0:-9.81");
+      gravity = *v;
+    } else if (key == "viscous") {
+      const auto v = parse_double(value);
+      if (!v || *v < 0.0) throw bad(key, value, "number >= 0 [N m s/rad]");
+      viscous = *v;
+    } else {
+      throw UsageError(who + ": unknown key '" + std::string(key) + "' (accepted: " + std::string(kRobotKeys) + ")");
+    }
+  }
+  if (urdf.empty()) throw UsageError(who + ": urdf=FILE is required");
+  try {
+    RobotSpec r{std::string(text), servoloop::dynamics::Model::from_urdf_file(urdf), viscous, {}};
+    r.model.set_gravity({gravity[0], gravity[1], gravity[2]});
+    const auto names = r.model.joint_names();
+    if (ids.size() != names.size()) {
+      std::string list;
+      for (const auto& n : names) list += (list.empty() ? "" : ":") + n;
+      throw UsageError(who + ": ids= gives " + std::to_string(ids.size()) + " ids, the URDF has " +
+                       std::to_string(names.size()) + " moving joints (" + list + ")");
+    }
+    for (const double id : ids) {
+      MotorSpec m;
+      m.text = r.text;
+      m.protocol = "mit";
+      m.bus = bus;
+      if (id != std::floor(id) || id < 1 || id > 255) throw bad("ids", std::to_string(id), "integers 1..255");
+      m.node_id = static_cast<std::uint32_t>(id);
+      m.model = model;
+      servoloop::sim::make_simulated_mit_drive(m);  // reject a bad model now
+      r.joints.push_back(std::move(m));
+    }
+    return r;
+  } catch (const servoloop::ConfigError& e) {
+    throw UsageError(who + ": " + e.what());
+  }
 }
 
 Options parse_args(int argc, char** argv) {
@@ -132,6 +230,8 @@ Options parse_args(int argc, char** argv) {
       } catch (const servoloop::ConfigError& e) {
         throw UsageError(e.what());
       }
+    } else if (arg == "--robot") {
+      o.robots.push_back(parse_robot_spec(take()));
     } else if (arg == "--substep-us") {
       const auto v = take();
       const auto us = parse_int(v);
@@ -151,22 +251,29 @@ Options parse_args(int argc, char** argv) {
       o.verbose = true;
     } else {
       throw UsageError("unknown option '" + std::string(argv[i]) +
-                       "' (accepted: --bus, --motor, --substep-us, --duration, --state-file, --verbose, --help)");
+                       "' (accepted: --bus, --motor, --robot, --substep-us, --duration, --state-file, --verbose, --help)");
     }
   }
-  if (o.motors.empty()) throw UsageError("at least one --motor id=N[,model=M,...] is required");
-  for (auto& m : o.motors) {
-    if (m.bus.empty()) m.bus = o.bus;
-    if (m.bus.empty()) {
-      throw UsageError("--motor '" + m.text + "': no bus (accepted: --bus IFACE, or bus=IFACE in the spec)");
+  if (o.motors.empty() && o.robots.empty()) {
+    throw UsageError("at least one --motor id=N[,model=M,...] or --robot urdf=FILE,ids=N:N... is required");
+  }
+  std::vector<MotorSpec*> all;
+  for (auto& m : o.motors) all.push_back(&m);
+  for (auto& r : o.robots) {
+    for (auto& m : r.joints) all.push_back(&m);
+  }
+  for (auto* m : all) {
+    if (m->bus.empty()) m->bus = o.bus;
+    if (m->bus.empty()) {
+      throw UsageError("'" + m->text + "': no bus (accepted: --bus IFACE, or bus=IFACE in the spec)");
     }
   }
-  for (std::size_t a = 0; a < o.motors.size(); ++a) {
-    for (std::size_t b = a + 1; b < o.motors.size(); ++b) {
-      const MotorSpec& x = o.motors[a];
-      const MotorSpec& y = o.motors[b];
+  for (std::size_t a = 0; a < all.size(); ++a) {
+    for (std::size_t b = a + 1; b < all.size(); ++b) {
+      const MotorSpec& x = *all[a];
+      const MotorSpec& y = *all[b];
       if (x.bus == y.bus && x.protocol == y.protocol && x.node_id == y.node_id) {
-        throw UsageError("--motor: " + x.protocol + " id " + std::to_string(x.node_id) + " given twice on " + x.bus);
+        throw UsageError("--motor/--robot: " + x.protocol + " id " + std::to_string(x.node_id) + " given twice on " + x.bus);
       }
     }
   }
@@ -257,26 +364,39 @@ struct BusRunner {
   }
 };
 
+BusRunner& runner_for(std::vector<std::unique_ptr<BusRunner>>& runners, const std::string& iface,
+                      const servoloop::sim::SimRunnerParams& timing) {
+  for (auto& existing : runners) {
+    if (existing->iface == iface) return *existing;
+  }
+  auto r = std::make_unique<BusRunner>();
+  r->iface = iface;
+  // No kernel filters: protocols use many ids (SYNC, NMT, PDOs, node<<5|cmd); every frame
+  // is offered to every drive and the rest are counted as unclaimed.
+  r->bus = std::make_unique<servoloop::can::SocketCanBus>(iface);
+  r->runner = std::make_unique<servoloop::sim::SimRunner>(*r->bus, timing);
+  runners.push_back(std::move(r));
+  return *runners.back();
+}
+
 std::vector<std::unique_ptr<BusRunner>> open_runners(const Options& o) {
   std::vector<std::unique_ptr<BusRunner>> runners;
   servoloop::sim::SimRunnerParams timing;
   timing.substep_ns = o.substep_ns;
   for (const auto& m : o.motors) {
-    BusRunner* r = nullptr;
-    for (auto& existing : runners) {
-      if (existing->iface == m.bus) r = existing.get();
+    BusRunner& r = runner_for(runners, m.bus, timing);
+    r.specs.push_back(m);
+    r.runner->add(servoloop::sim::make_simulated_drive(m));
+  }
+  for (const auto& robot : o.robots) {
+    // One plant per robot, on the runner of its (single) bus, so one thread integrates it.
+    BusRunner& r = runner_for(runners, robot.joints.front().bus, timing);
+    auto& plant = r.runner->add_plant(
+        std::make_unique<servoloop::sim::RobotPlant>(robot.model, Eigen::VectorXd::Constant(1, robot.viscous)));
+    for (std::size_t j = 0; j < robot.joints.size(); ++j) {
+      r.specs.push_back(robot.joints[j]);
+      r.runner->add(servoloop::sim::make_simulated_mit_drive(robot.joints[j], plant, j));
     }
-    if (!r) {
-      runners.push_back(std::make_unique<BusRunner>());
-      r = runners.back().get();
-      r->iface = m.bus;
-      // No kernel filters: protocols use many ids (SYNC, NMT, PDOs, node<<5|cmd); every frame
-      // is offered to every drive and the rest are counted as unclaimed.
-      r->bus = std::make_unique<servoloop::can::SocketCanBus>(m.bus);
-      r->runner = std::make_unique<servoloop::sim::SimRunner>(*r->bus, timing);
-    }
-    r->specs.push_back(m);
-    r->runner->add(servoloop::sim::make_simulated_drive(m));
   }
   return runners;
 }
@@ -312,7 +432,9 @@ int run(const Options& o) {
   std::string names;
   for (const auto& r : runners) names += (names.empty() ? "" : ",") + r->iface;
   start_threads(runners, o.verbose);
-  std::printf("servoloop-sim: ready on %s (motors: %zu)\n", names.c_str(), o.motors.size());
+  std::size_t motors = o.motors.size();
+  for (const auto& r : o.robots) motors += r.joints.size();
+  std::printf("servoloop-sim: ready on %s (motors: %zu)\n", names.c_str(), motors);
   std::fflush(stdout);
 
   const std::int64_t start = servoloop::monotonic_ns();

@@ -33,6 +33,11 @@ SimulatedDrive& SimRunner::add(std::unique_ptr<SimulatedDrive> drive) {
   return *drives_.back();
 }
 
+RobotPlant& SimRunner::add_plant(std::unique_ptr<RobotPlant> plant) {
+  plants_.push_back(std::move(plant));
+  return *plants_.back();
+}
+
 SimulatedMitDrive& SimRunner::add_drive(const SimulatedMitDriveParams& drive, const DcMotorParams& motor,
                                         double position_rad) {
   auto d = std::make_unique<SimulatedMitDrive>(drive, motor, position_rad);
@@ -83,6 +88,7 @@ void SimRunner::advance(std::int64_t dt_ns) noexcept {
       const std::size_t n = d->step(substep_s_, sim_time_ns_, out_);
       send(std::span<const can::Frame>(out_.data(), std::min(n, out_.size())));
     }
+    for (auto& p : plants_) p->step(substep_s_);
   }
   counters_.substeps += static_cast<std::uint64_t>(steps);
 }

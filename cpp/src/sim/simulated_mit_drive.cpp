@@ -39,6 +39,27 @@ SimulatedMitDrive::SimulatedMitDrive(const SimulatedMitDriveParams& params, cons
   validate(params_);
 }
 
+SimulatedMitDrive::SimulatedMitDrive(const SimulatedMitDriveParams& params, RobotPlant& robot, std::size_t joint)
+    : params_(params), plant_(DcMotorParams{}), robot_(&robot), joint_(joint) {
+  validate(params_);
+  if (joint >= robot.size()) {
+    throw ConfigError("simulated mit drive " + std::to_string(params.node_id) + ": robot joint " +
+                      std::to_string(joint) + " does not exist (accepted: 0.." + std::to_string(robot.size() - 1) + ")");
+  }
+}
+
+double SimulatedMitDrive::plant_position_rad() const noexcept {
+  return robot_ ? robot_->q()[static_cast<Eigen::Index>(joint_)] : plant_.state().position_rad;
+}
+
+double SimulatedMitDrive::velocity_rad_s() const noexcept {
+  return robot_ ? robot_->qd()[static_cast<Eigen::Index>(joint_)] : plant_.state().velocity_rad_s;
+}
+
+double SimulatedMitDrive::torque_nm() const noexcept {
+  return robot_ ? robot_->tau()[static_cast<Eigen::Index>(joint_)] : plant_.state().torque_nm;
+}
+
 can::Frame SimulatedMitDrive::make_reply() const noexcept {
   mit::MitReply r;
   r.motor_id = static_cast<std::uint8_t>(params_.node_id);
@@ -89,7 +110,7 @@ void SimulatedMitDrive::act_on(const can::Frame& frame) noexcept {
         break;
       case mit::MitSpecial::kSetZero:
         ++counters_.zeros;
-        zero_offset_rad_ = plant_.state().position_rad;
+        zero_offset_rad_ = plant_position_rad();
         break;
     }
     return;
@@ -118,7 +139,12 @@ void SimulatedMitDrive::step(double dt_s) noexcept {
       ++counters_.timeouts;
     }
   }
-  plant_.step(enabled_ ? impedance_torque() : 0.0, dt_s);
+  const double tau = enabled_ ? impedance_torque() : 0.0;
+  if (robot_) {
+    robot_->set_torque(joint_, tau);  // the runner integrates the robot once all joints are set
+  } else {
+    plant_.step(tau, dt_s);
+  }
 }
 
 SimHandleResult SimulatedMitDrive::handle(const can::Frame& frame, std::int64_t /*now_ns*/,
@@ -161,7 +187,9 @@ std::string mit_model_list() {
 
 }  // namespace
 
-std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec) {
+namespace {
+
+std::unique_ptr<SimulatedDrive> make_mit_drive(const MotorSpec& spec, RobotPlant* robot, std::size_t joint) {
   SpecOptions opts(spec);
   const std::string model = spec.model.empty() ? std::string(kDefaultSimMitModel) : spec.model;
   const auto limits = mit::model_limits(model);
@@ -183,7 +211,18 @@ std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec) 
   DcMotorParams motor = spec.motor;
   motor.torque_limit = spec.torque_limit_nm.value_or(limits->t_max);
   validate(motor);
+  if (robot) return std::make_unique<SimulatedMitDrive>(p, *robot, joint);
   return std::make_unique<SimulatedMitDrive>(p, motor, spec.position_rad);
+}
+
+}  // namespace
+
+std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec) {
+  return make_mit_drive(spec, nullptr, 0);
+}
+
+std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec, RobotPlant& robot, std::size_t joint) {
+  return make_mit_drive(spec, &robot, joint);
 }
 
 }  // namespace servoloop::sim

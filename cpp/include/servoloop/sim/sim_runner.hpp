@@ -18,6 +18,7 @@
 
 #include "servoloop/can/bus.hpp"
 #include "servoloop/can/frame.hpp"
+#include "servoloop/sim/robot_plant.hpp"
 #include "servoloop/sim/simulated_drive.hpp"
 #include "servoloop/sim/simulated_mit_drive.hpp"
 
@@ -57,6 +58,12 @@ class SimRunner {
   SimulatedMitDrive& add_drive(const SimulatedMitDriveParams& drive, const DcMotorParams& motor,
                                double position_rad = 0.0);
 
+  /// Add a robot whose joints drives move (setup time); it is integrated once per sub-step after
+  /// every drive has set its torque. Returns it, to build the drives around.
+  RobotPlant& add_plant(std::unique_ptr<RobotPlant> plant);
+  std::size_t plant_count() const noexcept { return plants_.size(); }
+  const RobotPlant& plant(std::size_t i) const noexcept { return *plants_[i]; }
+
   /// Answer every frame waiting on the bus at the present simulated time; returns frames read.
   std::size_t serve() noexcept;
 
@@ -90,6 +97,7 @@ class SimRunner {
   SimRunnerParams params_;
   double substep_s_;
   std::vector<std::unique_ptr<SimulatedDrive>> drives_;
+  std::vector<std::unique_ptr<RobotPlant>> plants_;
   std::array<can::Frame, kRxBatch> rx_{};
   std::array<can::Frame, kMaxSimFramesPerCall> out_{};
   std::int64_t sim_time_ns_ = 0;

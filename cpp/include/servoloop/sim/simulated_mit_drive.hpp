@@ -13,6 +13,7 @@
 #include "servoloop/can/frame.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/sim/dc_motor.hpp"
+#include "servoloop/sim/robot_plant.hpp"
 #include "servoloop/sim/simulated_drive.hpp"
 
 namespace servoloop::sim {
@@ -56,10 +57,19 @@ inline constexpr std::string_view kSimMitKeys = "timeout_ms, reply_id, reply_len
 /// Build a simulated MIT drive from a spec (protocol=mit). Throws ConfigError naming a bad key.
 std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec);
 
+/// The same drive moving joint `joint` of `robot` (which must outlive it) instead of the spec's
+/// own DcMotor (whose keys are then ignored).
+std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec, RobotPlant& robot, std::size_t joint);
+
 class SimulatedMitDrive final : public SimulatedDrive {
  public:
   /// The plant starts at rest at position_rad (joint side, before any set-zero).
   SimulatedMitDrive(const SimulatedMitDriveParams& params, const DcMotorParams& motor, double position_rad = 0.0);
+
+  /// The drive moves joint `joint` of `robot` (which must outlive it): it sets that joint's torque
+  /// each sub-step and the runner integrates the robot after every drive has (SimRunner::add_plant).
+  /// Throws ConfigError if the joint does not exist.
+  SimulatedMitDrive(const SimulatedMitDriveParams& params, RobotPlant& robot, std::size_t joint);
 
   /// Offer a received frame. When it is on our node id, act on it and return true with the
   /// reply in `reply` (also for malformed frames: false, nothing sent, counted).
@@ -80,24 +90,30 @@ class SimulatedMitDrive final : public SimulatedDrive {
 
   bool enabled() const noexcept override { return enabled_; }
   /// Position as the drive reports it (plant position minus the set-zero offset) [rad].
-  double position_rad() const noexcept override { return plant_.state().position_rad - zero_offset_rad_; }
-  double velocity_rad_s() const noexcept override { return plant_.state().velocity_rad_s; }
+  double position_rad() const noexcept override { return plant_position_rad() - zero_offset_rad_; }
+  double velocity_rad_s() const noexcept override;
   /// Torque applied in the last sub-step [N m].
-  double torque_nm() const noexcept override { return plant_.state().torque_nm; }
+  double torque_nm() const noexcept override;
   /// True while the last command has timed out (torque cut until the next command).
   bool timed_out() const noexcept override { return timed_out_; }
   const drivers::mit::MitCommand& command() const noexcept { return command_; }
   const SimulatedMitDriveParams& params() const noexcept { return params_; }
+  /// The drive's own plant (unused while it moves a robot joint).
   const DcMotor& plant() const noexcept { return plant_; }
   DcMotor& plant() noexcept { return plant_; }
+  /// The robot it moves, or nullptr when it moves its own DcMotor.
+  const RobotPlant* robot() const noexcept { return robot_; }
   const SimulatedMitDriveCounters& counters() const noexcept { return counters_; }
 
  private:
   void act_on(const can::Frame& frame) noexcept;
   double impedance_torque() const noexcept;
+  double plant_position_rad() const noexcept;
 
   SimulatedMitDriveParams params_;
   DcMotor plant_;
+  RobotPlant* robot_ = nullptr;  // when set, joint_ of it is the plant instead of plant_
+  std::size_t joint_ = 0;
   drivers::mit::MitCommand command_{};  // zero command: kp = kd = t_ff = 0
   bool enabled_ = false;
   bool timed_out_ = false;
