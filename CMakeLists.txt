@@ -28,6 +28,11 @@ servoloop_area(core)
 servoloop_area(can DEPS core)
 servoloop_area(control DEPS core)
 servoloop_area(lti DEPS core)
+if(SERVOLOOP_SANITIZE)
+  # Sanitizer jobs reach the lti code only through the daemon's tests (the lti tests themselves
+  # are long there): at -O0 its Eigen-heavy design code compiles in a fraction of the -O1 time.
+  target_compile_options(servoloop_lti PRIVATE -O0)
+endif()
 servoloop_area(dynamics DEPS control core)
 # URDF parsing (Debian libtinyxml2-dev); PRIVATE, but a static library exports it as link-only.
 find_package(tinyxml2 CONFIG REQUIRED)

@@ -2,6 +2,8 @@
 // and linux/can/dev.h's can_change_state / can_bus_off / can_restart), converted through the
 // same kernel-struct decoder the socket uses; health transitions; the BusReopener's backoff.
 #include <gtest/gtest.h>
+
+#include <algorithm>
 #include <linux/can.h>
 #include <linux/can/error.h>
 
@@ -24,7 +26,8 @@ can_frame kernel_error(canid_t classes, std::vector<std::uint8_t> data = {}) {
   can_frame k{};
   k.can_id = CAN_ERR_FLAG | classes;
   k.len = CAN_ERR_DLC;
-  std::memcpy(k.data, data.data(), std::min<std::size_t>(data.size(), CAN_ERR_DLC));
+  // std::copy, not memcpy: an empty vector's data() may be null (UBSan flags memcpy from it).
+  std::copy_n(data.begin(), std::min<std::size_t>(data.size(), CAN_ERR_DLC), k.data);
   return k;
 }
 
