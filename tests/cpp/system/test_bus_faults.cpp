@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "alloc_counter.hpp"
+#include "demo_joint.hpp"
 #include "servoloop/can/bus_reopener.hpp"
 #include "servoloop/can/virtual_bus.hpp"
 #include "servoloop/control/pid_controller.hpp"
@@ -40,31 +41,12 @@ struct Rig {
   std::int64_t t_ns = 0;
   std::vector<can::Frame> last_frames;  // what the loop sent in the latest tick
 
-  static drivers::MitDriveParams drive_params() {
-    drivers::MitDriveParams p;
-    p.node_id = 1;
-    p.limits = *drivers::mit::model_limits("AK80-6");
-    return p;
-  }
-  static control::PidControllerOptions pid_options() {
-    control::PidJointOptions j;
-    j.kp = 25.0;
-    j.ki = 10.0;
-    j.kd = 1.2;
-    j.derivative = control::DerivativeMode::kMeasured;
-    j.torque_limit_nm = 6.0;
-    return {1e-3, {j}, 3};
-  }
-
-  explicit Rig(std::uint64_t seed = 1) : bus(loop_end, seed), drive(drive_params()), pid(pid_options()) {
+  explicit Rig(std::uint64_t seed = 1)
+      : bus(loop_end, seed),
+        drive(test::demo_drive_params()),
+        pid(test::demo_pid_options(control::AntiWindup::kClamp)) {
     last_frames.reserve(64);
-    sim::SimulatedMitDriveParams sp;
-    sp.node_id = 1;
-    sp.limits = drive_params().limits;
-    sim::DcMotorParams motor;
-    motor.load_inertia = 0.01;
-    motor.viscous = 0.05;
-    runner.add_drive(sp, motor);
+    test::add_demo_sim_drive(runner, /*coulomb_nm=*/0.0);
     rt::LoopJoint j;
     j.drive = &drive;
     j.torque_limit_nm = 6.0;

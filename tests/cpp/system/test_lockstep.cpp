@@ -8,6 +8,7 @@
 #include <optional>
 
 #include "alloc_counter.hpp"
+#include "demo_joint.hpp"
 #include "servoloop/can/virtual_bus.hpp"
 #include "servoloop/control/pid_controller.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
@@ -52,35 +53,11 @@ struct Bench {
   std::unique_ptr<rt::ControlLoop> loop;
   std::int64_t t_ns = 0;
 
-  static drivers::MitDriveParams drive_params() {
-    drivers::MitDriveParams p;
-    p.node_id = 1;
-    p.limits = *drivers::mit::model_limits("AK80-6");
-    return p;
-  }
-  static control::PidControllerOptions pid_options() {
-    control::PidJointOptions j;
-    j.kp = 25.0;
-    j.ki = 10.0;
-    j.kd = 1.2;
-    j.derivative = control::DerivativeMode::kMeasured;
-    j.anti_windup = control::AntiWindup::kBackCalculation;
-    j.torque_limit_nm = 6.0;
-    return {1e-3, {j}, 3};
-  }
-
   explicit Bench(std::uint32_t watchdog_cycles = 20,
                  std::optional<control::MotionLimits> setpoint_limits = std::nullopt,
                  rt::JointEstimator* estimator = nullptr)
-      : drive(drive_params()), pid(pid_options()) {
-    sim::SimulatedMitDriveParams sp;
-    sp.node_id = 1;
-    sp.limits = drive_params().limits;
-    sim::DcMotorParams motor;
-    motor.load_inertia = 0.01;
-    motor.viscous = 0.05;
-    motor.coulomb = 0.05;
-    runner.add_drive(sp, motor);
+      : drive(test::demo_drive_params()), pid(test::demo_pid_options(control::AntiWindup::kBackCalculation)) {
+    test::add_demo_sim_drive(runner, /*coulomb_nm=*/0.05);
     rt::LoopJoint j;
     j.drive = &drive;
     j.bus = 0;
