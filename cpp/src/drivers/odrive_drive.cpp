@@ -58,20 +58,30 @@ FrameResult OdriveDrive::handle(const can::Frame& frame) noexcept {
   if (!decoded) {
     // SDO replies and the like are valid traffic we do not read; everything else is broken.
     if (why == od::DecodeError::kUnsupported) return FrameResult::kNotMine;
-    ++counters_.malformed;
-    return FrameResult::kMalformed;
+    return malformed();
   }
   return take(decoded->message, frame.timestamp_ns);
+}
+
+namespace {
+
+// NaN/inf bit patterns are valid float32 on the wire but never a measurement.
+template <class... T>
+bool finite(T... values) noexcept {
+  return (std::isfinite(values) && ...);
+}
+
+}  // namespace
+
+FrameResult OdriveDrive::malformed() noexcept {
+  ++counters_.malformed;
+  return FrameResult::kMalformed;
 }
 
 FrameResult OdriveDrive::take(const od::Message& message, std::int64_t stamp_ns) noexcept {
   const double rad_per_turn = 1.0 / turns_per_rad_;
   if (const auto* e = std::get_if<od::EncoderEstimates>(&message)) {
-    // NaN/inf bit patterns are valid floats on the wire but never a position: count and drop.
-    if (!std::isfinite(e->pos_turns) || !std::isfinite(e->vel_turns_s)) {
-      ++counters_.malformed;
-      return FrameResult::kMalformed;
-    }
+    if (!finite(e->pos_turns, e->vel_turns_s)) return malformed();
     state_.position_rad = static_cast<double>(e->pos_turns) * rad_per_turn;
     state_.velocity_rad_s = static_cast<double>(e->vel_turns_s) * rad_per_turn;
     state_.stamp_ns = stamp_ns;
@@ -85,16 +95,10 @@ FrameResult OdriveDrive::take(const od::Message& message, std::int64_t stamp_ns)
     return FrameResult::kFeedback;
   }
   if (const auto* t = std::get_if<od::Torques>(&message)) {
-    if (!std::isfinite(t->estimate_nm)) {
-      ++counters_.malformed;
-      return FrameResult::kMalformed;
-    }
+    if (!finite(t->estimate_nm)) return malformed();
     state_.torque_nm = static_cast<double>(t->estimate_nm) * params_.gear_ratio;
   } else if (const auto* temp = std::get_if<od::Temperature>(&message)) {
-    if (!std::isfinite(temp->fet_c)) {
-      ++counters_.malformed;
-      return FrameResult::kMalformed;
-    }
+    if (!finite(temp->fet_c)) return malformed();
     state_.temperature_c = static_cast<double>(temp->fet_c);
   } else if (const auto* s = std::get_if<od::ErrorStatus>(&message)) {
     error_status_ = *s;

@@ -81,6 +81,7 @@ class OdriveDrive final : public Drive {
   static std::uint8_t error_code_of(std::uint32_t axis_error) noexcept;
 
  private:
+  FrameResult malformed() noexcept;  // counts the frame as malformed
   FrameResult take(const odrive::Message& message, std::int64_t stamp_ns) noexcept;
   can::Frame frame_of(const odrive::Message& message) const noexcept;
   odrive::Message command_message(const JointCommand& cmd) noexcept;
