@@ -63,7 +63,11 @@ class Rig:
         return path
 
     def start_daemon(self, **overrides) -> None:
-        config = self.write_config(**overrides)
+        """servoloopd on the demo's config with overrides (see write_config)."""
+        self.start_daemon_with(self.write_config(**overrides))
+
+    def start_daemon_with(self, config: Path) -> None:
+        """servoloopd on the config file `config`; returns once its socket answers."""
         self.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)],
                                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         wait_for_output(self.daemon, "servoloopd: running", 30)

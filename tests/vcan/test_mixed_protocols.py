@@ -6,9 +6,7 @@ from __future__ import annotations
 
 import subprocess
 
-import pytest
 
-from servoloop import client
 from servoloop.demo import tool_path, wait_for_output
 
 PLANT = "load_inertia=0.01,viscous=0.05,coulomb=0.05"
@@ -62,10 +60,7 @@ def test_one_daemon_runs_every_protocol_on_two_channels(rig):
     wait_for_output(rig.sim, "ready on vcan0,vcan1", 30)
     config = rig.workdir / "mixed.toml"
     config.write_text(config_text(rig.socket, JOINTS))
-    rig.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)], stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True)
-    wait_for_output(rig.daemon, "servoloopd: running", 30)
-    client.wait_for_socket(rig.socket, timeout=30, proc=rig.daemon)
+    rig.start_daemon_with(config)
     targets = {name: 0.4 + 0.2 * i for i, (name, *_rest) in enumerate(JOINTS)}
     with rig.client() as c:
         for name, target in targets.items():

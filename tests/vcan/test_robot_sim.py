@@ -12,7 +12,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from servoloop import client
 from servoloop.demo import tool_path, wait_for_output
 
 URDF = Path(__file__).resolve().parents[1] / "data" / "urdf" / "planar2.urdf"
@@ -66,10 +65,7 @@ def test_gravity_pd_daemon_holds_the_simulated_arm(rig):
     wait_for_output(rig.sim, "ready on vcan0 (motors: 2)", 30)
     config = rig.workdir / "robot.toml"
     config.write_text(config_text(rig.socket))
-    rig.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)], stdout=subprocess.PIPE,
-                                  stderr=subprocess.STDOUT, text=True)
-    wait_for_output(rig.daemon, "servoloopd: running", 30)
-    client.wait_for_socket(rig.socket, timeout=30, proc=rig.daemon)
+    rig.start_daemon_with(config)
     with rig.client() as c:
         for name, target in TARGETS.items():
             c.set_position(name, target)

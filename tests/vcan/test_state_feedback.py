@@ -34,14 +34,7 @@ def test_lqr_with_an_observer_reaches_the_setpoint(rig, observer):
     rig.start_sim()
     config = rig.write_config()
     config.write_text(lqr_config(config.read_text(), observer))
-    import subprocess
-
-    from servoloop import client
-    from servoloop.demo import tool_path, wait_for_output
-    rig.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)],
-                                  stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-    wait_for_output(rig.daemon, "servoloopd: running", 30)
-    client.wait_for_socket(rig.socket, timeout=30, proc=rig.daemon)
+    rig.start_daemon_with(config)
     with rig.client() as c:
         c.set_position("j1", 0.5)
     status = rig.wait_status(lambda s: abs(s["joints"][0]["position"] - 0.5) < 0.02 and
