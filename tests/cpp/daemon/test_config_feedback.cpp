@@ -143,7 +143,7 @@ q = [1, 1]
 r = [1]
 )"));
   EXPECT_TRUE(contains(design, "joints.shoulder.controller.type: lqr design failed")) << design;
-  EXPECT_TRUE(contains(design, "1")) << design;
+  EXPECT_TRUE(contains(design, "not stabilizable: the mode at 1")) << design;
 
   const std::string conj = error_of(with(std::string(kElbowPid) +
                                          "[joints.shoulder.controller]\ntype = \"place\"\na = [[0, 1], [0, 0]]\n"
