@@ -75,8 +75,10 @@ def test_gravity_pd_daemon_holds_the_simulated_arm(rig):
 
     status = rig.wait_status(settled, timeout=60, what="both arm joints at their setpoints")
     assert status["fault"] is None
-    # The drives report the torque that holds the arm: gravity_pd's kp e + kd e' + g(q), with g from
-    # Pinocchio (an independent peer) on the same URDF and gravity.
+    # The loop commands gravity_pd's kp e - kd v + g(q) on the state of the same telemetry record,
+    # with g from Pinocchio (an independent peer) on the same URDF and gravity: exact to rounding.
+    # The drives report the torque they apply, one reply old and quantized to the MIT torque
+    # field's 12 bits while the arm still creeps: near the command, not equal to it.
     model = pin.buildModelFromUrdf(str(URDF))
     model.gravity.linear = np.array([0.0, -9.81, 0.0])
     joints = sorted(status["joints"], key=lambda j: list(TARGETS).index(j["name"]))
@@ -84,7 +86,8 @@ def test_gravity_pd_daemon_holds_the_simulated_arm(rig):
     g = pin.computeGeneralizedGravity(model, model.createData(), q)
     for i, j in enumerate(joints):
         expected = KP[i] * (TARGETS[j["name"]] - j["position"]) - KD[i] * j["velocity"] + g[i]
-        assert abs(j["torque"] - expected) < 0.3, (j, expected)
+        assert abs(j["command"] - expected) < 1e-6, (j, expected)
+        assert abs(j["torque"] - j["command"]) < 1.0, j
     assert abs(g[0]) > 5.0, g  # the shoulder carries both links: a test that gravity is there
     rig.terminate(rig.daemon)
     out = rig.terminate(rig.sim, timeout=20)
