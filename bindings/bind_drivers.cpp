@@ -66,7 +66,7 @@ py::bytes encode_command(const std::string& model, std::uint32_t node_id, double
   params.limits = limits_or_throw(model);
   drivers::MitDrive drive{params};  // the daemon's encoding path: clamping and NaN handling
   std::array<can::Frame, 1> out{};
-  drive.encode_command(drivers::JointCommand{position, velocity, kp, kd, torque}, out);
+  drive.encode_command(servoloop::JointCommand{position, velocity, kp, kd, torque}, out);
   return to_bytes(out[0].payload());
 }
 

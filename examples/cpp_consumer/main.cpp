@@ -14,7 +14,7 @@ int main() {
   p.limits = *drivers::mit::model_limits("AK80-6");
   drivers::MitDrive drive(p);
   can::Frame f[2];
-  drivers::JointCommand cmd;
+  servoloop::JointCommand cmd;
   cmd.torque_nm = u;
   const std::size_t n = drive.encode_command(cmd, f);
   std::printf("u=%.3f frames=%zu id=%u len=%u\n", u, n, f[0].id, static_cast<unsigned>(f[0].len));

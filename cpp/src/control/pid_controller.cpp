@@ -60,9 +60,9 @@ PidController::PidController(const PidControllerOptions& options)
   uses_velocity_ = std::find(modes.begin(), modes.end(), DerivativeMode::kMeasured) != modes.end();
 }
 
-void PidController::update(std::span<const drivers::JointState> states,
+void PidController::update(std::span<const JointState> states,
                            std::span<const Setpoint> setpoints,
-                           std::span<drivers::JointCommand> commands) noexcept {
+                           std::span<JointCommand> commands) noexcept {
   const std::size_t n = size();
   if (states.size() != n || setpoints.size() != n || commands.size() != n) {
     fault_ = true;
@@ -84,11 +84,11 @@ void PidController::update(std::span<const drivers::JointState> states,
   write(commands);
 }
 
-void PidController::write(std::span<drivers::JointCommand> commands) const noexcept {
+void PidController::write(std::span<JointCommand> commands) const noexcept {
   const std::size_t n = std::min(commands.size(), size());
   for (std::size_t i = 0; i < n; ++i) {
     // Pure torque control: the drive's own impedance loop is off.
-    commands[i] = drivers::JointCommand{};
+    commands[i] = JointCommand{};
     commands[i].torque_nm = pid_.output()[static_cast<Eigen::Index>(i)];
   }
 }

@@ -24,8 +24,8 @@ StateFeedbackController::StateFeedbackController(Eigen::MatrixXd gain, std::vect
   torque_.setZero(n);
 }
 
-void StateFeedbackController::update(std::span<const drivers::JointState> states, std::span<const Setpoint> setpoints,
-                                     std::span<drivers::JointCommand> commands) noexcept {
+void StateFeedbackController::update(std::span<const JointState> states, std::span<const Setpoint> setpoints,
+                                     std::span<JointCommand> commands) noexcept {
   const std::size_t n = limits_.size();
   for (std::size_t i = 0; i < n; ++i) {
     error_(static_cast<Eigen::Index>(i)) = setpoints[i].position_rad - states[i].position_rad;
@@ -35,7 +35,7 @@ void StateFeedbackController::update(std::span<const drivers::JointState> states
   for (std::size_t i = 0; i < n; ++i) {
     const double tau = torque_(static_cast<Eigen::Index>(i)) + setpoints[i].torque_ff_nm;
     // A NaN state must not become a NaN torque: command nothing (the supervisor faults on it).
-    commands[i] = drivers::JointCommand{};
+    commands[i] = JointCommand{};
     commands[i].torque_nm = std::isfinite(tau) ? std::clamp(tau, -limits_[i], limits_[i]) : 0.0;
   }
 }

@@ -468,13 +468,13 @@ void read_joints(const TableReader& root, Config& config, std::vector<JointSite>
   Region overflow_at{};
   root.for_each_named("joints", table_spec("joints.<name>"),
                       [&](std::string name, const Region& at, const TableReader& r) {
-                        if (config.joints.size() == rt::kMaxTelemetryJoints) overflow_at = at;
+                        if (config.joints.size() == kMaxJoints) overflow_at = at;
                         config.joints.push_back(read_joint(std::move(name), r));
                         sites.push_back({r.where(), r.find("controller", false) != nullptr});
                       });
-  if (config.joints.size() > rt::kMaxTelemetryJoints) {
+  if (config.joints.size() > kMaxJoints) {
     ctx.diag.error(overflow_at, "joints",
-                   "expected at most " + std::to_string(rt::kMaxTelemetryJoints) +
+                   "expected at most " + std::to_string(kMaxJoints) +
                        " joints (the telemetry record's capacity), found " +
                        std::to_string(config.joints.size()));
   }

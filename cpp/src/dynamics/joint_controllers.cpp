@@ -26,12 +26,12 @@ TorqueController::TorqueController(std::size_t joints, Eigen::VectorXd torque_li
   for (auto* v : {&q_, &qd_, &q_d_, &qd_d_, &qdd_d_, &tau_ff_}) *v = Eigen::VectorXd::Zero(n);
 }
 
-void TorqueController::update(std::span<const drivers::JointState> states,
-                              std::span<const control::Setpoint> setpoints,
-                              std::span<drivers::JointCommand> commands) noexcept {
+void TorqueController::update(std::span<const JointState> states,
+                              std::span<const Setpoint> setpoints,
+                              std::span<JointCommand> commands) noexcept {
   const std::size_t n = size();
   if (commands.size() != n) return;  // nowhere to write: the loop sized it wrong
-  for (auto& c : commands) c = drivers::JointCommand{};
+  for (auto& c : commands) c = JointCommand{};
   if (states.size() != n || setpoints.size() != n) return;
   for (std::size_t i = 0; i < n; ++i) {
     const auto k = static_cast<Eigen::Index>(i);

@@ -22,8 +22,8 @@ std::vector<JointLimits> limits_of(const std::vector<LoopJoint>& joints) {
 }
 
 void check_bus_options(const std::vector<LoopBusOptions>& options, std::size_t bus_count) {
-  if (bus_count > kMaxLoopBuses) {
-    throw ConfigError("ControlLoop: at most " + std::to_string(kMaxLoopBuses) + " buses, got " +
+  if (bus_count > kMaxBuses) {
+    throw ConfigError("ControlLoop: at most " + std::to_string(kMaxBuses) + " buses, got " +
                       std::to_string(bus_count));
   }
   if (options.size() > bus_count) {
@@ -55,7 +55,7 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
       supervisor_(params.supervisor, limits_of(joints_)),
       telemetry_(telemetry_capacity) {
   if (!(params.rate_hz > 0.0)) throw Error("ControlLoop: rate_hz must be > 0");
-  if (joints_.size() > kMaxLoopJoints) throw Error("ControlLoop: at most 16 joints");
+  if (joints_.size() > kMaxJoints) throw Error("ControlLoop: at most " + std::to_string(kMaxJoints) + " joints");
   if (params_.telemetry_decimation == 0) params_.telemetry_decimation = 1;
   check_bus_options(params_.buses, buses_.size());
   params_.buses.resize(buses_.size());
@@ -122,8 +122,8 @@ void ControlLoop::estimate() noexcept {
 
 // What joint's controller sees: the drive's state, with position and velocity from its
 // estimator when it has one.
-drivers::JointState ControlLoop::controller_state(std::size_t joint) const noexcept {
-  drivers::JointState s = joints_[joint].drive->state();
+JointState ControlLoop::controller_state(std::size_t joint) const noexcept {
+  JointState s = joints_[joint].drive->state();
   if (const JointEstimator* e = joints_[joint].estimator) {
     s.position_rad = e->position_rad();
     s.velocity_rad_s = e->velocity_rad_s();
@@ -136,7 +136,7 @@ drivers::JointState ControlLoop::controller_state(std::size_t joint) const noexc
 void ControlLoop::shape_setpoints() noexcept {
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     if (!shapers_[i]) continue;
-    control::Setpoint& sp = current_setpoints_.joints[i];
+    Setpoint& sp = current_setpoints_.joints[i];
     const control::TrajectorySample s = shapers_[i]->update(sp.position_rad);
     sp.position_rad = s.position;
     sp.velocity_rad_s = s.velocity;
@@ -208,7 +208,7 @@ void ControlLoop::supervise(bool overran) noexcept {
 
 void ControlLoop::compute_commands() noexcept {
   current_setpoints_ = setpoints_.load();
-  for (auto& c : commands_) c = drivers::JointCommand{};  // zero torque unless running
+  for (auto& c : commands_) c = JointCommand{};  // zero torque unless running
   if (state_ != LoopState::kRunning) return;
   shape_setpoints();
   for (auto& g : groups_) {
@@ -271,7 +271,7 @@ void ControlLoop::publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::i
   rec.fault = static_cast<std::uint8_t>(supervisor_.fault().reason);
   rec.joint_count = static_cast<std::uint16_t>(joints_.size());
   for (std::size_t i = 0; i < joints_.size(); ++i) {
-    const drivers::JointState& s = joints_[i].drive->state();
+    const JointState& s = joints_[i].drive->state();
     rec.joints[i] = {current_setpoints_.joints[i].position_rad, s.position_rad, s.velocity_rad_s,
                      s.torque_nm, commands_[i].torque_nm, supervisor_.feedback_age(i)};
   }

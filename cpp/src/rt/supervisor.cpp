@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <string>
 
 #include "servoloop/core/error.hpp"
 
@@ -25,7 +26,7 @@ std::string_view to_string(FaultReason r) noexcept {
 
 Supervisor::Supervisor(SupervisorParams params, std::span<const JointLimits> limits)
     : params_(params), n_(limits.size()) {
-  if (n_ > kMaxJoints) throw Error("Supervisor: at most 64 joints");
+  if (n_ > kMaxJoints) throw Error("Supervisor: at most " + std::to_string(kMaxJoints) + " joints");
   if (params_.watchdog_cycles == 0) throw Error("Supervisor: watchdog_cycles must be >= 1");
   for (std::size_t i = 0; i < n_; ++i) limits_[i] = limits[i];
 }

@@ -114,9 +114,9 @@ TEST(PidAlloc, ControllerUpdateAllocatesNothing) {
     j.anti_windup = AntiWindup::kBackCalculation;
   }
   servoloop::control::PidController controller(options);
-  std::vector<servoloop::drivers::JointState> states(kAxes);
-  std::vector<servoloop::control::Setpoint> setpoints(kAxes);
-  std::vector<servoloop::drivers::JointCommand> commands(kAxes);
+  std::vector<servoloop::JointState> states(kAxes);
+  std::vector<servoloop::Setpoint> setpoints(kAxes);
+  std::vector<servoloop::JointCommand> commands(kAxes);
   {
     servoloop::test::AllocationGuard guard;
     Eigen::internal::set_is_malloc_allowed(false);

@@ -19,9 +19,9 @@ using servoloop::control::DerivativeMode;
 using servoloop::control::PidController;
 using servoloop::control::PidControllerOptions;
 using servoloop::control::PidJointOptions;
-using servoloop::control::Setpoint;
-using servoloop::drivers::JointCommand;
-using servoloop::drivers::JointState;
+using servoloop::Setpoint;
+using servoloop::JointCommand;
+using servoloop::JointState;
 
 PidControllerOptions two_joints() {
   PidControllerOptions o;

@@ -111,10 +111,10 @@ gain = [[10, 1, 2, 0.1], [0, 20, 0, 0.2]]
   auto controller = make_group_controller(c.groups[0], c);
   ASSERT_EQ(controller->size(), 2u);
   // elbow (limit 3) is 0.1 rad short, shoulder (limit 5) 1 rad short: tau = K e, clamped.
-  const std::array<servoloop::drivers::JointState, 2> states{};
-  const std::array<servoloop::control::Setpoint, 2> setpoints{servoloop::control::Setpoint{0.1, 0, 0, 0.5},
-                                                               servoloop::control::Setpoint{1.0, 0, 0, 0}};
-  std::array<servoloop::drivers::JointCommand, 2> out{};
+  const std::array<servoloop::JointState, 2> states{};
+  const std::array<servoloop::Setpoint, 2> setpoints{servoloop::Setpoint{0.1, 0, 0, 0.5},
+                                                               servoloop::Setpoint{1.0, 0, 0, 0}};
+  std::array<servoloop::JointCommand, 2> out{};
   servoloop::test::AllocationGuard guard;
   controller->update(states, setpoints, out);
   EXPECT_EQ(guard.count(), 0u);
@@ -233,12 +233,12 @@ gravity = [0, -9.81, 0]
   EXPECT_EQ(c.groups[0].controller.type, ControllerType::kComputedTorque);
   auto controller = make_group_controller(c.groups[0], c);
   // At a setpoint equal to the state and at rest, computed torque is exactly gravity.
-  std::array<servoloop::drivers::JointState, 2> states{};
+  std::array<servoloop::JointState, 2> states{};
   states[0].position_rad = 0.3;
   states[1].position_rad = -0.7;
-  const std::array<servoloop::control::Setpoint, 2> setpoints{servoloop::control::Setpoint{0.3, 0, 0, 0},
-                                                               servoloop::control::Setpoint{-0.7, 0, 0, 0}};
-  std::array<servoloop::drivers::JointCommand, 2> out{};
+  const std::array<servoloop::Setpoint, 2> setpoints{servoloop::Setpoint{0.3, 0, 0, 0},
+                                                               servoloop::Setpoint{-0.7, 0, 0, 0}};
+  std::array<servoloop::JointCommand, 2> out{};
   servoloop::test::AllocationGuard guard;
   controller->update(states, setpoints, out);
   EXPECT_EQ(guard.count(), 0u);

@@ -27,7 +27,7 @@ using servoloop::can::VirtualBusHub;
 using servoloop::drivers::Cia402Drive;
 using servoloop::drivers::Cia402DriveParams;
 using servoloop::drivers::FrameResult;
-using servoloop::drivers::JointCommand;
+using servoloop::JointCommand;
 using servoloop::test::cia402_golden;
 using servoloop::test::golden_frame;
 using State = c402::State;

@@ -18,7 +18,7 @@ namespace c402 = servoloop::drivers::cia402;
 using servoloop::can::Frame;
 using servoloop::drivers::Cia402Drive;
 using servoloop::drivers::Cia402DriveParams;
-using servoloop::drivers::JointCommand;
+using servoloop::JointCommand;
 
 namespace {
 

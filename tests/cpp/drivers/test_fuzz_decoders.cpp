@@ -71,7 +71,7 @@ class FrameSource {
   std::mt19937_64 rng_;
 };
 
-bool finite(const drivers::JointState& s) {
+bool finite(const servoloop::JointState& s) {
   return std::isfinite(s.position_rad) && std::isfinite(s.velocity_rad_s) && std::isfinite(s.torque_nm) &&
          std::isfinite(s.temperature_c);
 }

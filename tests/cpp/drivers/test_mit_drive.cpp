@@ -14,7 +14,7 @@ namespace mit = servoloop::drivers::mit;
 using servoloop::ConfigError;
 using servoloop::can::Frame;
 using servoloop::drivers::FrameResult;
-using servoloop::drivers::JointCommand;
+using servoloop::JointCommand;
 using servoloop::drivers::kMitAnyReplyId;
 using servoloop::drivers::MitDrive;
 using servoloop::drivers::MitDriveParams;

@@ -16,7 +16,7 @@ namespace od = servoloop::drivers::odrive;
 using servoloop::ConfigError;
 using servoloop::can::Frame;
 using servoloop::drivers::FrameResult;
-using servoloop::drivers::JointCommand;
+using servoloop::JointCommand;
 using servoloop::drivers::OdriveCommandMode;
 using servoloop::drivers::OdriveDrive;
 using servoloop::drivers::OdriveDriveParams;

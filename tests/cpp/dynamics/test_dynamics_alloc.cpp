@@ -56,9 +56,9 @@ TEST(DynamicsAlloc, AlgorithmsAndControllersAllocateNothing) {
   RigidBodyDynamics id(model);
   Vec u(6);
   ComputedTorqueController adapter(model, Vec::Constant(6, 1.0), Vec::Constant(6, 1.0), Vec::Constant(6, 50.0));
-  std::array<servoloop::drivers::JointState, 6> states{};
-  std::array<servoloop::control::Setpoint, 6> setpoints{};
-  std::array<servoloop::drivers::JointCommand, 6> commands{};
+  std::array<servoloop::JointState, 6> states{};
+  std::array<servoloop::Setpoint, 6> setpoints{};
+  std::array<servoloop::JointCommand, 6> commands{};
   FeedbackLinearization fl(
       4, 2, [](const auto& x, auto f) { f = x.tail(2); },
       [](const auto& x, auto g) {

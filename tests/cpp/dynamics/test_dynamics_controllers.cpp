@@ -189,14 +189,14 @@ TEST(JointControllers, ComputedTorqueAdapterCommandsClippedTorque) {
   const Model model = arm.model();
   ComputedTorqueController c(model, Vec::Constant(2, 100.0), Vec::Constant(2, 20.0), Eigen::Vector2d(1e3, 5.0));
   ASSERT_EQ(c.size(), 2u);
-  std::array<servoloop::drivers::JointState, 2> states{};
+  std::array<servoloop::JointState, 2> states{};
   states[0].position_rad = 0.3;
   states[1].velocity_rad_s = -0.4;
-  std::array<servoloop::control::Setpoint, 2> sp{};
+  std::array<servoloop::Setpoint, 2> sp{};
   sp[0].position_rad = 0.5;
   sp[1].acceleration_rad_s2 = 2.0;
   sp[0].torque_ff_nm = 0.25;
-  std::array<servoloop::drivers::JointCommand, 2> cmd{};
+  std::array<servoloop::JointCommand, 2> cmd{};
   c.update(states, sp, cmd);
   ComputedTorque law(model, Vec::Constant(2, 100.0), Vec::Constant(2, 20.0));
   const Vec tau = law.update(Eigen::Vector2d(0.3, 0.0), Eigen::Vector2d(0.0, -0.4), Eigen::Vector2d(0.5, 0.0),
@@ -218,11 +218,11 @@ TEST(JointControllers, GravityPdAdapterHoldsTheArm) {
   const test::PlanarArm arm;
   const Model model = arm.model();
   GravityPdController c(model, Vec::Constant(2, 30.0), Vec::Constant(2, 3.0), Vec::Constant(2, INFINITY));
-  std::array<servoloop::drivers::JointState, 2> states{};
+  std::array<servoloop::JointState, 2> states{};
   states[0].position_rad = 0.7;
-  std::array<servoloop::control::Setpoint, 2> sp{};
+  std::array<servoloop::Setpoint, 2> sp{};
   sp[0].position_rad = 0.7;
-  std::array<servoloop::drivers::JointCommand, 2> cmd{};
+  std::array<servoloop::JointCommand, 2> cmd{};
   c.update(states, sp, cmd);
   Data data(model);
   const Vec g = gravity(model, data, Eigen::Vector2d(0.7, 0.0));

@@ -20,7 +20,7 @@ using servoloop::can::Frame;
 using servoloop::can::VirtualBus;
 using servoloop::can::VirtualBusHub;
 using servoloop::drivers::FrameResult;
-using servoloop::drivers::JointCommand;
+using servoloop::JointCommand;
 using servoloop::drivers::MitDrive;
 using servoloop::drivers::MitDriveParams;
 using servoloop::sim::DcMotorParams;

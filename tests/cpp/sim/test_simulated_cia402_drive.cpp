@@ -31,7 +31,7 @@ using servoloop::can::VirtualBus;
 using servoloop::can::VirtualBusHub;
 using servoloop::drivers::Cia402Drive;
 using servoloop::drivers::Cia402DriveParams;
-using servoloop::drivers::JointCommand;
+using servoloop::JointCommand;
 using servoloop::sim::DcMotorParams;
 using servoloop::sim::SimulatedCia402Drive;
 using servoloop::sim::SimulatedCia402DriveParams;

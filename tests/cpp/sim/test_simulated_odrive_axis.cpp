@@ -22,7 +22,7 @@ using servoloop::ConfigError;
 using servoloop::can::Frame;
 using servoloop::can::VirtualBus;
 using servoloop::can::VirtualBusHub;
-using servoloop::drivers::JointCommand;
+using servoloop::JointCommand;
 using servoloop::drivers::OdriveCommandMode;
 using servoloop::drivers::OdriveDrive;
 using servoloop::drivers::OdriveDriveParams;

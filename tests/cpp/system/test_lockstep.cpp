@@ -28,15 +28,15 @@ class SetpointRecorder final : public control::Controller {
  public:
   explicit SetpointRecorder(control::Controller& inner) : inner_(inner) {}
   std::size_t size() const noexcept override { return inner_.size(); }
-  void update(std::span<const drivers::JointState> states, std::span<const control::Setpoint> setpoints,
-              std::span<drivers::JointCommand> commands) noexcept override {
+  void update(std::span<const servoloop::JointState> states, std::span<const servoloop::Setpoint> setpoints,
+              std::span<servoloop::JointCommand> commands) noexcept override {
     last = setpoints[0];
     last_state = states[0];
     inner_.update(states, setpoints, commands);
   }
   void reset() noexcept override { inner_.reset(); }
-  control::Setpoint last;
-  drivers::JointState last_state;
+  servoloop::Setpoint last;
+  servoloop::JointState last_state;
 
  private:
   control::Controller& inner_;
@@ -193,7 +193,7 @@ TEST(Lockstep, ShapedStepStaysWithinTheLimitsAndSettlesAtTheTarget) {
   double max_v = 0.0, max_a = 0.0, max_j = 0.0, previous_a = 0.0;
   for (int k = 0; k < 8000; ++k) {
     b.tick();
-    const control::Setpoint& sp = b.recorder.last;
+    const servoloop::Setpoint& sp = b.recorder.last;
     if (k == 0) {
       EXPECT_LE(std::fabs(sp.position_rad - start), kShapeLimits.max_velocity * kDt);
     }

@@ -4,17 +4,9 @@
 #include <cstddef>
 #include <span>
 
-#include "servoloop/drivers/drive.hpp"
+#include "servoloop/core/joint.hpp"
 
 namespace servoloop::control {
-
-/// Desired motion of one joint at the current instant.
-struct Setpoint {
-  double position_rad = 0.0;      ///< [rad]
-  double velocity_rad_s = 0.0;    ///< [rad/s]
-  double acceleration_rad_s2 = 0.0;  ///< [rad/s^2]
-  double torque_ff_nm = 0.0;      ///< feedforward torque [N m]
-};
 
 class Controller {
  public:
@@ -24,9 +16,9 @@ class Controller {
   virtual std::size_t size() const noexcept = 0;
 
   /// One control step: states and setpoints in, commands out. noexcept, allocation-free.
-  virtual void update(std::span<const drivers::JointState> states,
+  virtual void update(std::span<const JointState> states,
                       std::span<const Setpoint> setpoints,
-                      std::span<drivers::JointCommand> commands) noexcept = 0;
+                      std::span<JointCommand> commands) noexcept = 0;
 
   /// Forget dynamic state (integrators, filters, previous samples) before (re)starting control.
   virtual void reset() noexcept = 0;

@@ -50,8 +50,8 @@ class PidController final : public Controller {
 
   /// Spans shorter or longer than size(): the commands are held at the last torques, nothing
   /// is computed, and fault() latches until reset().
-  void update(std::span<const drivers::JointState> states, std::span<const Setpoint> setpoints,
-              std::span<drivers::JointCommand> commands) noexcept override;
+  void update(std::span<const JointState> states, std::span<const Setpoint> setpoints,
+              std::span<JointCommand> commands) noexcept override;
 
   void reset() noexcept override;
 
@@ -64,7 +64,7 @@ class PidController final : public Controller {
   const Pid& pid() const noexcept { return pid_; }
 
  private:
-  void write(std::span<drivers::JointCommand> commands) const noexcept;
+  void write(std::span<JointCommand> commands) const noexcept;
 
   Pid pid_;
   bool uses_velocity_ = false;

@@ -18,8 +18,8 @@ class StateFeedbackController final : public Controller {
   StateFeedbackController(Eigen::MatrixXd gain, std::vector<double> torque_limits_nm);
 
   std::size_t size() const noexcept override { return limits_.size(); }
-  void update(std::span<const drivers::JointState> states, std::span<const Setpoint> setpoints,
-              std::span<drivers::JointCommand> commands) noexcept override;
+  void update(std::span<const JointState> states, std::span<const Setpoint> setpoints,
+              std::span<JointCommand> commands) noexcept override;
   /// Stateless: nothing to forget.
   void reset() noexcept override {}
 

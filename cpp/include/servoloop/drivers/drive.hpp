@@ -8,28 +8,9 @@
 #include <string_view>
 
 #include "servoloop/can/frame.hpp"
+#include "servoloop/core/joint.hpp"
 
 namespace servoloop::drivers {
-
-/// Measured state of one joint as the drive reports it (SI units, joint side).
-struct JointState {
-  double position_rad = 0.0;    ///< [rad]
-  double velocity_rad_s = 0.0;  ///< [rad/s]
-  double torque_nm = 0.0;       ///< [N m] measured/estimated by the drive
-  double temperature_c = 0.0;   ///< [deg C], 0 when the protocol does not report it
-  std::uint8_t error_code = 0;  ///< protocol-specific drive error code, 0 = none
-  std::int64_t stamp_ns = 0;    ///< receive time of the frame that produced this state [ns]
-};
-
-/// One command to a drive. Torque control is kp = kd = 0 with torque_nm set; drives that run an
-/// impedance loop themselves (MIT mode) also honour the position/velocity/gain fields.
-struct JointCommand {
-  double position_rad = 0.0;    ///< [rad]
-  double velocity_rad_s = 0.0;  ///< [rad/s]
-  double kp_nm_per_rad = 0.0;   ///< drive-side stiffness [N m/rad]
-  double kd_nm_s_per_rad = 0.0; ///< drive-side damping [N m s/rad]
-  double torque_nm = 0.0;       ///< feedforward / torque command [N m]
-};
 
 /// Result of offering a received frame to a drive.
 enum class FrameResult : std::uint8_t {

@@ -13,8 +13,8 @@ namespace servoloop::dynamics {
 class TorqueController : public control::Controller {
  public:
   std::size_t size() const noexcept final { return static_cast<std::size_t>(limit_.size()); }
-  void update(std::span<const drivers::JointState> states, std::span<const control::Setpoint> setpoints,
-              std::span<drivers::JointCommand> commands) noexcept final;
+  void update(std::span<const JointState> states, std::span<const Setpoint> setpoints,
+              std::span<JointCommand> commands) noexcept final;
   void reset() noexcept override {}
 
  protected:

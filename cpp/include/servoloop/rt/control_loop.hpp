@@ -23,8 +23,6 @@
 
 namespace servoloop::rt {
 
-inline constexpr std::size_t kMaxLoopJoints = kMaxTelemetryJoints;
-inline constexpr std::size_t kMaxLoopBuses = 8;
 /// CANopen SYNC: COB-ID 0x080, no data (CiA 301).
 inline constexpr std::uint32_t kCanopenSyncId = 0x080;
 
@@ -76,7 +74,7 @@ struct LoopBusStatus {
 
 /// Setpoints for every joint, written by clients through a Seqlock.
 struct SetpointTable {
-  std::array<control::Setpoint, kMaxLoopJoints> joints{};
+  std::array<Setpoint, kMaxJoints> joints{};
 };
 
 /// Everything a client may ask about the running loop (published every cycle).
@@ -87,7 +85,7 @@ struct LoopStatus {
   std::uint64_t missed_replies = 0;   ///< joint-cycles without new feedback
   std::uint64_t rx_frames = 0, rx_unrouted = 0, rx_malformed = 0, tx_frames = 0, tx_failed = 0;
   std::uint64_t telemetry_dropped = 0;
-  std::array<LoopBusStatus, kMaxLoopBuses> buses{};
+  std::array<LoopBusStatus, kMaxBuses> buses{};
   std::uint8_t bus_count = 0;
   DurationSummary wake_latency;       ///< wake-up minus deadline
   DurationSummary compute;            ///< read..publish
@@ -134,7 +132,7 @@ class ControlLoop {
   void reset_controllers() noexcept;
   void shape_setpoints() noexcept;
   void estimate() noexcept;
-  drivers::JointState controller_state(std::size_t joint) const noexcept;
+  JointState controller_state(std::size_t joint) const noexcept;
   void compute_commands() noexcept;
   void write_commands() noexcept;
   void write_bus(std::size_t b) noexcept;
@@ -155,10 +153,10 @@ class ControlLoop {
   std::vector<can::Frame> rx_;
   std::vector<std::vector<can::Frame>> tx_;  // per bus
   std::vector<JointObservation> observations_;
-  std::vector<drivers::JointState> group_states_;
-  std::vector<control::Setpoint> group_setpoints_;
-  std::vector<drivers::JointCommand> group_commands_;
-  std::vector<drivers::JointCommand> commands_;
+  std::vector<JointState> group_states_;
+  std::vector<Setpoint> group_setpoints_;
+  std::vector<JointCommand> group_commands_;
+  std::vector<JointCommand> commands_;
   SetpointTable current_setpoints_;
   std::vector<std::optional<control::JerkLimitedFilter>> shapers_;  // per joint, if limited
   std::vector<std::uint64_t> estimated_count_;  // per joint: feedback count last estimated from

@@ -64,9 +64,6 @@ struct Fault {
 
 class Supervisor {
  public:
-  static constexpr std::size_t kMaxJoints = 64;
-  static constexpr std::size_t kMaxBuses = 16;
-
   Supervisor(SupervisorParams params, std::span<const JointLimits> limits);
 
   /// Start watching: the feedback counts seen now are the baseline (call after enabling).

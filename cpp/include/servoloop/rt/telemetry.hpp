@@ -4,9 +4,9 @@
 #include <array>
 #include <cstdint>
 
-namespace servoloop::rt {
+#include "servoloop/core/joint.hpp"
 
-inline constexpr std::size_t kMaxTelemetryJoints = 16;
+namespace servoloop::rt {
 
 /// Loop state as seen by clients.
 enum class LoopState : std::uint8_t { kStarting = 0, kRunning = 1, kFault = 2, kStopping = 3, kStopped = 4 };
@@ -28,7 +28,7 @@ struct TelemetryRecord {
   LoopState state = LoopState::kStarting;
   std::uint8_t fault = 0;             ///< rt::FaultReason
   std::uint16_t joint_count = 0;
-  std::array<JointSample, kMaxTelemetryJoints> joints{};
+  std::array<JointSample, kMaxJoints> joints{};
 };
 
 }  // namespace servoloop::rt
