@@ -8,7 +8,9 @@
 #include <pybind11/stl/filesystem.h>
 #include <pybind11/typing.h>
 
+#include <deque>
 #include <map>
+#include <type_traits>
 
 #include "bind.hpp"
 #include "servoloop/daemon/config.hpp"
@@ -23,12 +25,12 @@ namespace {
 
 using namespace servoloop::daemon;
 
-// {"mit": ["AK80-6", ...]} -> the C++ hook; the names are copied so no Python object is kept.
+// {"<protocol>": ["<model>", ...]} -> the C++ hook; the names are copied so no Python object is kept.
 ParseOptions parse_options(const std::optional<std::map<std::string, std::vector<std::string>>>& known_models) {
   ParseOptions options;
   if (known_models) {
-    options.known_models = [models = *known_models](Protocol protocol) {
-      const auto it = models.find(std::string(to_string(protocol)));
+    options.known_models = [models = *known_models](const drivers::ProtocolInfo& protocol) {
+      const auto it = models.find(std::string(protocol.name));
       return it != models.end() ? it->second : std::vector<std::string>{};
     };
   }
@@ -36,6 +38,46 @@ ParseOptions parse_options(const std::optional<std::map<std::string, std::vector
 }
 
 std::string enum_name(std::string_view name) { return std::string(name); }
+
+// A described field as Python sees it: an enum by its name, an empty path as None.
+template <class F>
+py::object to_python(const Param& p, const F& field) {
+  if constexpr (std::is_enum_v<F>) {
+    return py::str(std::string(p.rule.choices[static_cast<std::size_t>(field)]));
+  } else if constexpr (std::is_same_v<F, std::filesystem::path>) {
+    return field.empty() ? py::none() : py::cast(field);
+  } else {
+    return py::cast(field);
+  }
+}
+
+// Docstrings must outlive the module's definition: keep them here.
+const char* keep(std::string text) {
+  static std::deque<std::string> texts;
+  return texts.emplace_back(std::move(text)).c_str();
+}
+
+// One read-only attribute per described field, named by its key: the Python view of a struct
+// comes from the same describe() as its TOML keys, JSON and docs.
+template <Described T, class Class>
+Class& def_described(Class& cls) {
+  for (const Param& p : params_of<T>()) {
+    const std::string_view name = p.name;  // a literal in describe(): NUL-terminated, static
+    std::string doc(p.doc);
+    if (!p.rule.unit.empty()) doc.append(" ").append(p.rule.unit);
+    cls.def_property_readonly(
+        name.data(),
+        [name](const T& self) {
+          py::object out = py::none();
+          describe([&](const Param& q, const auto& field) {
+            if (q.name == name) out = to_python(q, field);
+          }, self);
+          return out;
+        },
+        keep(std::move(doc)));
+  }
+  return cls;
+}
 
 // A matrix of the config as a read-only numpy view kept alive by its owner, or None when the
 // controller type does not use it (left empty by the parser).
@@ -47,86 +89,34 @@ py::typing::Optional<py::array_t<double>> matrix_or_none(const py::object& self)
 }
 
 void bind_sections(py::module_& m) {
-  py::class_<LoopConfig>(m, "LoopConfig", "[loop]: the control thread (read-only)")
-      .def_readonly("rate_hz", &LoopConfig::rate_hz, "control rate [Hz]")
-      .def_readonly("priority", &LoopConfig::priority, "SCHED_FIFO priority; 0 = no real-time request")
-      .def_readonly("cpu", &LoopConfig::cpu, "CPU the control thread is pinned to; -1 = none")
-      .def_readonly("lock_memory", &LoopConfig::lock_memory, "mlockall() before starting")
-      .def_readonly("watchdog_cycles", &LoopConfig::watchdog_cycles,
-                    "consecutive cycles without feedback before a fault")
-      .def_readonly("overrun_limit", &LoopConfig::overrun_limit,
-                    "consecutive overruns before a fault; 0 = count only")
-      .def_readonly("tx_blocked_cycles", &LoopConfig::tx_blocked_cycles,
-                    "consecutive cycles a bus refuses frames before a fault");
+  py::class_<LoopConfig> loop(m, "LoopConfig", "[loop]: the control thread (read-only)");
+  def_described<LoopConfig>(loop);
 
   py::class_<SocketConfig>(m, "SocketConfig", "[socket]: the control socket (read-only)")
       .def_readonly("path", &SocketConfig::path, "Unix socket path")
       .def_readonly("mode", &SocketConfig::mode, "permission bits of the socket file (int, e.g. 0o660)");
 
-  py::class_<TelemetryConfig>(m, "TelemetryConfig", "[telemetry]: per-cycle records (read-only)")
-      .def_property_readonly(
-          "csv",
-          [](const TelemetryConfig& t) -> std::optional<std::filesystem::path> {
-            if (t.csv.empty()) return std::nullopt;
-            return t.csv;
-          },
-          "CSV file path, or None when no CSV is written")
-      .def_readonly("ring_capacity", &TelemetryConfig::ring_capacity, "records buffered loop -> writer")
-      .def_readonly("decimation", &TelemetryConfig::decimation, "record every Nth cycle");
+  py::class_<TelemetryConfig> telemetry(m, "TelemetryConfig", "[telemetry]: per-cycle records (read-only)");
+  def_described<TelemetryConfig>(telemetry);
 
-  py::class_<BusConfig>(m, "BusConfig", "[buses.<name>]: one CAN interface (read-only)")
-      .def_readonly("name", &BusConfig::name, "bus name (the table key)")
-      .def_readonly("interface", &BusConfig::interface, "Linux network interface")
-      .def_readonly("fd", &BusConfig::fd, "CAN FD enabled")
-      .def_readonly("sync", &BusConfig::sync, "a CANopen SYNC follows each cycle's command frames")
-      .def("__repr__", [](const BusConfig& b) {
-        return "BusConfig(name=" + std::string(py::repr(py::str(b.name))) + ", interface=" +
-               std::string(py::repr(py::str(b.interface))) + ")";
-      });
+  py::class_<BusConfig> bus(m, "BusConfig", "[buses.<name>]: one CAN interface (read-only)");
+  bus.def_readonly("name", &BusConfig::name, "bus name (the table key)");
+  def_described<BusConfig>(bus).def("__repr__", [](const BusConfig& b) {
+    return "BusConfig(name=" + std::string(py::repr(py::str(b.name))) + ", interface=" +
+           std::string(py::repr(py::str(b.interface))) + ")";
+  });
 
-  py::class_<PidConfig>(m, "PidConfig", "2-DOF PID gains of a joint controller (read-only)")
-      .def_readonly("kp", &PidConfig::kp, "proportional gain [N m/rad]")
-      .def_readonly("ki", &PidConfig::ki, "integral gain [N m/(rad s)]")
-      .def_readonly("kd", &PidConfig::kd, "derivative gain [N m s/rad]")
-      .def_readonly("tf", &PidConfig::tf, "derivative filter time constant [s]; 0 = unfiltered")
-      .def_property_readonly("derivative", [](const PidConfig& p) { return enum_name(to_string(p.derivative)); },
-                             "'filtered', 'moving_average' or 'measured'")
-      .def_readonly("derivative_window", &PidConfig::derivative_window,
-                    "samples averaged when derivative == 'moving_average'")
-      .def_property_readonly("anti_windup", [](const PidConfig& p) { return enum_name(to_string(p.anti_windup)); },
-                             "'none', 'clamp' or 'back_calculation'")
-      .def_readonly("tt", &PidConfig::tt, "back-calculation tracking time [s]; 0 = automatic")
-      .def_readonly("integral_limit", &PidConfig::integral_limit, "bound on |I| [N m]; inf = unbounded")
-      .def_readonly("b", &PidConfig::b, "setpoint weight of the P term")
-      .def_readonly("c", &PidConfig::c, "setpoint weight of the D term")
-      .def_readonly("torque_rate_limit", &PidConfig::torque_rate_limit,
-                    "bound on |d torque/dt| [N m/s]; inf = unbounded")
-      .def_readonly("deadband", &PidConfig::deadband, "dead zone on the position error [rad]")
-      .def_readonly("continuous", &PidConfig::continuous,
-                    "continuous joint: position errors wrapped to [-pi, pi]");
+  py::class_<control::PidJointOptions> pid(m, "PidJointOptions",
+                                           "2-DOF PID of a joint controller (C++ control::PidJointOptions, read-only)");
+  def_described<control::PidJointOptions>(pid);
 
-  py::class_<DriveConfig>(m, "DriveConfig", "[joints.<name>.drive]: drive units -> joint units (read-only)")
-      .def_readonly("gear_ratio", &DriveConfig::gear_ratio, "motor turns per joint turn")
-      .def_readonly("increments_per_rev", &DriveConfig::increments_per_rev,
-                    "cia402: position increments per motor turn (608Fh)")
-      .def_readonly("rated_torque", &DriveConfig::rated_torque, "cia402: motor rated torque 6076h [N m]")
-      .def_readonly("heartbeat_ms", &DriveConfig::heartbeat_ms, "cia402: heartbeat period asked of the node [ms]");
+  py::class_<drivers::DriveSettings> drive(m, "DriveSettings",
+                                           "[joints.<name>.drive]: drive units -> joint units (read-only)");
+  def_described<drivers::DriveSettings>(drive);
 
-  py::class_<TrajectoryConfig>(m, "TrajectoryConfig",
-                               "[joints.<name>.trajectory]: jerk-limited setpoint filter limits (read-only)")
-      .def_readonly("max_velocity", &TrajectoryConfig::max_velocity, "[rad/s]")
-      .def_readonly("max_acceleration", &TrajectoryConfig::max_acceleration, "[rad/s^2]")
-      .def_readonly("max_jerk", &TrajectoryConfig::max_jerk, "[rad/s^3]");
-
-  py::class_<ObserverConfig>(m, "ObserverConfig",
-                             "[joints.<name>.observer]: estimator in front of the controller (read-only)")
-      .def_property_readonly("type", [](const ObserverConfig& o) { return enum_name(to_string(o.type)); },
-                             "'alpha_beta' or 'kalman'")
-      .def_readonly("alpha", &ObserverConfig::alpha, "alpha_beta position gain; 0 = from accel_std and resolution")
-      .def_readonly("beta", &ObserverConfig::beta, "alpha_beta velocity gain; 0 = from accel_std and resolution")
-      .def_readonly("accel_std", &ObserverConfig::accel_std, "white acceleration noise of the model [rad/s^2]")
-      .def_readonly("resolution", &ObserverConfig::resolution,
-                    "encoder resolution [rad] (quantization noise q^2/12); 0 = the drive's");
+  py::class_<ObserverConfig> observer(m, "ObserverConfig",
+                                      "[joints.<name>.observer]: estimator in front of the controller (read-only)");
+  def_described<ObserverConfig>(observer);
 
   py::class_<StateFeedbackConfig>(
       m, "StateFeedbackConfig",
@@ -149,7 +139,7 @@ void bind_sections(py::module_& m) {
 
   py::class_<ControllerConfig>(m, "ControllerConfig", "[joints.<name>.controller] or [groups.<name>.controller] (read-only)")
       .def_property_readonly("type", [](const ControllerConfig& c) { return enum_name(to_string(c.type)); },
-                             "'pid', 'state_feedback', 'lqr' or 'place'")
+                             "'pid', 'state_feedback', 'lqr', 'place', 'computed_torque' or 'gravity_pd'")
       .def_readonly("pid", &ControllerConfig::pid, "PID gains when type == 'pid'")
       .def_property_readonly(
           "state_feedback",
@@ -165,11 +155,11 @@ void bind_sections(py::module_& m) {
   py::class_<JointConfig>(m, "JointConfig", "[joints.<name>]: one joint and its drive (read-only)")
       .def_readonly("name", &JointConfig::name, "joint name (the table key)")
       .def_readonly("bus", &JointConfig::bus, "name of the bus the drive is on")
-      .def_property_readonly("protocol", [](const JointConfig& j) { return enum_name(to_string(j.protocol)); },
-                             "drive protocol: 'mit', 'odrive' or 'cia402'")
+      .def_property_readonly("protocol", [](const JointConfig& j) { return enum_name(j.protocol->name); },
+                             "drive protocol (a name of servoloop._core.protocol_names())")
       .def_readonly("node_id", &JointConfig::node_id, "node id on the bus")
       .def_readonly("model", &JointConfig::model, "drive model as written, e.g. 'AK80-6'")
-      .def_readonly("drive", &JointConfig::drive, "unit mapping of odrive and cia402 drives")
+      .def_readonly("drive", &JointConfig::drive, "unit mapping of the drive (the keys its protocol reads)")
       .def_readonly("position_min_rad", &JointConfig::position_min_rad, "lower position limit [rad]")
       .def_readonly("position_max_rad", &JointConfig::position_max_rad, "upper position limit [rad]")
       .def_readonly("velocity_limit_rad_s", &JointConfig::velocity_limit_rad_s, "|velocity| limit [rad/s]")
@@ -178,7 +168,7 @@ void bind_sections(py::module_& m) {
                     "setpoint at enable [rad]; None = hold the position measured at enable")
       .def_readonly("controller", &JointConfig::controller, "the joint's controller (unused when in a group)")
       .def_readonly("trajectory", &JointConfig::trajectory,
-                    "TrajectoryConfig, or None when setpoints are used as sent")
+                    "MotionLimits of the setpoint shaper [rad/s, rad/s^2, rad/s^3], or None when setpoints are used as sent")
       .def_readonly("observer", &JointConfig::observer,
                     "ObserverConfig, or None when the controller sees the drive's values")
       .def_property_readonly(
@@ -265,6 +255,23 @@ void bind_config(py::module_& m) {
       "Every config key: list of dicts with path, accepted, default, doc");
   m.def("config_reference_markdown", &config_reference_markdown,
         "The key reference tables of docs/config.md, generated from the schema");
+  m.def(
+      "protocol_names",
+      [] {
+        const auto names = drivers::protocol_names();
+        return std::vector<std::string>(names.begin(), names.end());
+      },
+      "The drive protocols a joint may name (joints.<name>.protocol), in table order");
+  m.def(
+      "protocol_models",
+      [](std::string_view protocol) -> std::optional<std::vector<std::string>> {
+        const drivers::ProtocolInfo* p = drivers::find_protocol(protocol);
+        if (p == nullptr) return std::nullopt;
+        const auto names = p->models();
+        return std::vector<std::string>(names.begin(), names.end());
+      },
+      py::arg("protocol"),
+      "The model names a protocol's codec knows ([] = any model); None for an unknown protocol");
   m.def("default_socket_path", &default_socket_path,
         "$SERVOLOOP_RUNTIME_DIR/servoloopd.sock, else /run/servoloop/servoloopd.sock");
 }

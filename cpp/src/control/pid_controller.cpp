@@ -13,10 +13,15 @@ PidParams to_pid_params(const PidControllerOptions& options) {
   const auto n = static_cast<Eigen::Index>(options.joints.size());
   if (n == 0) throw ConfigError("PidControllerOptions.joints is empty: a group needs >= 1 joint");
   PidParams p = PidParams::parallel(n, options.dt_s, 0.0);
-  p.derivative_window = options.derivative_window;
+  p.derivative_window = static_cast<Eigen::Index>(options.joints.front().derivative_window);
   for (Eigen::Index i = 0; i < n; ++i) {
     const PidJointOptions& j = options.joints[static_cast<std::size_t>(i)];
     const std::string where = "joints[" + std::to_string(i) + "].";
+    if (j.derivative_window != options.joints.front().derivative_window) {
+      throw ConfigError(where + "derivative_window = " + std::to_string(j.derivative_window) +
+                        ": expected the same window as joints[0] (" +
+                        std::to_string(options.joints.front().derivative_window) + "), the Pid has one");
+    }
     if (!(j.torque_limit_nm > 0.0)) {
       throw ConfigError(where + "torque_limit_nm = " + std::to_string(j.torque_limit_nm) +
                         ": expected > 0 N m (inf = unlimited)");

@@ -12,10 +12,6 @@ namespace servoloop::control {
 namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
-constexpr std::array<std::string_view, 3> kDerivativeNames{"filtered", "moving_average",
-                                                           "measured"};
-constexpr std::array<std::string_view, 3> kAntiWindupNames{"none", "clamp", "back_calculation"};
-constexpr std::array<std::string_view, 2> kCompatNames{"none", "simple_pid"};
 // A window this long is a mistake (seconds of lag at 1 kHz), not a filter.
 constexpr Eigen::Index kMaxDerivativeWindow = 1000;
 
@@ -103,7 +99,7 @@ void check_simple_pid(const PidParams& p) {
 }  // namespace
 
 DerivativeMode parse_derivative_mode(std::string_view name) {
-  return parse_enum<DerivativeMode>("derivative", name, kDerivativeNames);
+  return parse_enum<DerivativeMode>("derivative", name, kDerivativeModeNames);
 }
 AntiWindup parse_anti_windup(std::string_view name) {
   return parse_enum<AntiWindup>("anti_windup", name, kAntiWindupNames);
@@ -111,7 +107,7 @@ AntiWindup parse_anti_windup(std::string_view name) {
 PidCompat parse_pid_compat(std::string_view name) {
   return name.empty() ? PidCompat::kNone : parse_enum<PidCompat>("compat", name, kCompatNames);
 }
-std::string_view to_string(DerivativeMode mode) noexcept { return enum_name(mode, kDerivativeNames); }
+std::string_view to_string(DerivativeMode mode) noexcept { return enum_name(mode, kDerivativeModeNames); }
 std::string_view to_string(AntiWindup mode) noexcept { return enum_name(mode, kAntiWindupNames); }
 std::string_view to_string(PidCompat mode) noexcept { return enum_name(mode, kCompatNames); }
 

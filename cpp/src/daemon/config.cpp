@@ -3,14 +3,10 @@
 #include <algorithm>
 #include <cstdlib>
 
+#include "daemon/controllers.hpp"
+
 namespace servoloop::daemon {
 namespace {
-
-template <typename E, std::size_t N>
-std::string_view name_of(E value, const std::array<std::string_view, N>& names) noexcept {
-  const auto index = static_cast<std::size_t>(value);
-  return index < N ? names[index] : std::string_view("?");
-}
 
 template <typename T>
 const T* find_named(const std::vector<T>& items, std::string_view name) noexcept {
@@ -20,9 +16,12 @@ const T* find_named(const std::vector<T>& items, std::string_view name) noexcept
 
 }  // namespace
 
-std::string_view to_string(Protocol value) noexcept { return name_of(value, kProtocolNames); }
-std::string_view to_string(ControllerType value) noexcept { return name_of(value, kControllerTypeNames); }
-std::string_view to_string(ObserverType value) noexcept { return name_of(value, kObserverTypeNames); }
+std::string_view to_string(ControllerType value) noexcept { return detail::controller_kind(value).name; }
+
+std::string_view to_string(ObserverType value) noexcept {
+  const auto index = static_cast<std::size_t>(value);
+  return index < kObserverTypeNames.size() ? kObserverTypeNames[index] : std::string_view("?");
+}
 
 std::filesystem::path default_socket_path() {
   const char* runtime_dir = std::getenv("SERVOLOOP_RUNTIME_DIR");

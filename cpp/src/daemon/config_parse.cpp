@@ -9,13 +9,11 @@
 #include <sstream>
 #include <utility>
 
-#include "daemon/config_reader.hpp"
+#include "daemon/config_visitors.hpp"
+#include "daemon/controllers.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
-#include "servoloop/dynamics/model.hpp"
-#include "servoloop/lti/place.hpp"
-#include "servoloop/lti/riccati.hpp"
-#include "servoloop/rt/telemetry.hpp"
+#include "servoloop/core/joint.hpp"
 
 namespace servoloop::daemon {
 namespace detail {
@@ -25,18 +23,6 @@ constexpr std::size_t kMaxSocketPath = 107;  // sizeof(sockaddr_un::sun_path) - 
 constexpr std::uint32_t kMaxMode = 0777;
 
 // --- sections --------------------------------------------------------------------------------
-
-LoopConfig read_loop(const TableReader& r) {
-  LoopConfig c;
-  r.read("rate_hz", c.rate_hz);
-  r.read("priority", c.priority);
-  r.read("cpu", c.cpu);
-  r.read("lock_memory", c.lock_memory);
-  r.read("watchdog_cycles", c.watchdog_cycles);
-  r.read("overrun_limit", c.overrun_limit);
-  r.read("tx_blocked_cycles", c.tx_blocked_cycles);
-  return c;
-}
 
 std::optional<std::uint32_t> parse_mode(std::string_view text) {
   constexpr std::size_t kMinDigits = 3;
@@ -88,25 +74,15 @@ SocketConfig read_socket(Context& ctx, const toml::table* table) {
   return c;
 }
 
-TelemetryConfig read_telemetry(const TableReader& r) {
-  TelemetryConfig c;
-  std::string csv;
-  if (r.read("csv", csv)) c.csv = r.ctx().resolve(csv);
-  r.read("ring_capacity", c.ring_capacity);
-  r.read("decimation", c.decimation);
-  return c;
-}
-
 BusConfig read_bus(std::string name, const TableReader& r) {
   BusConfig b;
   b.name = std::move(name);
-  if (r.read("interface", b.interface)) {
+  read_described(r, b);
+  if (!b.interface.empty()) {
     // Two Bus objects on one interface would each see every frame and answer twice.
     const auto [it, fresh] = r.ctx().interface_owner.emplace(b.interface, b.name);
     if (!fresh) r.reject("interface", *r.find("interface"), "already used by bus " + quote(it->second));
   }
-  r.read("fd", b.fd);
-  r.read("sync", b.sync);
   return b;
 }
 
@@ -141,36 +117,48 @@ bool read_node_id(const TableReader& r, JointConfig& j) {
   return true;
 }
 
-// The node id range each protocol allows (the schema allows their union).
+// The node id range of the joint's protocol (the schema allows their union).
 void check_node_range(const TableReader& r, const JointConfig& j) {
-  const std::uint32_t lo = j.protocol == Protocol::kOdrive ? 0 : 1;
-  const std::uint32_t hi = j.protocol == Protocol::kOdrive ? 62 : 127;  // odrive: 63 is broadcast
-  if (j.node_id >= lo && j.node_id <= hi) return;
-  r.reject("node_id", *r.find("node_id"),
-           std::string(to_string(j.protocol)) + " node ids are " + std::to_string(lo) + ".." + std::to_string(hi));
+  const drivers::ProtocolInfo& p = *j.protocol;
+  if (j.node_id >= p.node_id_min && j.node_id <= p.node_id_max) return;
+  r.reject("node_id", *r.find("node_id"), std::string(p.name) + " node ids are " + p.node_id_range());
 }
 
-DriveConfig read_drive(const TableReader& r) {
-  DriveConfig d;
-  r.read("gear_ratio", d.gear_ratio);
-  r.read("increments_per_rev", d.increments_per_rev);
-  r.read("rated_torque", d.rated_torque);
-  r.read("heartbeat_ms", d.heartbeat_ms);
-  return d;
+// The model names the joint's protocol knows: the caller's catalogue, else the protocol's own.
+std::vector<std::string> known_models(const Context& ctx, const drivers::ProtocolInfo& p) {
+  if (ctx.options.known_models) return ctx.options.known_models(p);
+  const auto names = p.models != nullptr ? p.models() : std::span<const std::string_view>{};
+  return {names.begin(), names.end()};
 }
 
-void read_model(const TableReader& r, JointConfig& j, bool protocol_ok) {
-  if (protocol_ok && j.protocol == Protocol::kMit && r.find("model", false) == nullptr) {
+void read_model(const TableReader& r, JointConfig& j) {
+  const drivers::ProtocolInfo* protocol = j.protocol;
+  if (protocol != nullptr && protocol->needs_model && r.find("model", false) == nullptr) {
     r.ctx().diag.error(r.where(), r.key_path("model"),
-                       "required for protocol \"mit\"; expected " + describe(r.spec("model").rule));
+                       "required for protocol " + quote(protocol->name) + "; expected " + describe(r.spec("model").rule));
   }
-  if (!r.read("model", j.model) || !protocol_ok || !r.ctx().options.known_models) return;
-  const std::vector<std::string> known = r.ctx().options.known_models(j.protocol);
+  if (!r.read("model", j.model) || protocol == nullptr) return;
+  const std::vector<std::string> known = known_models(r.ctx(), *protocol);
   if (known.empty() || std::find(known.begin(), known.end(), j.model) != known.end()) return;
   const std::vector<std::string_view> names(known.begin(), known.end());
   r.reject("model", *r.find("model"),
-           join_notes({"unknown model for protocol " + std::string(to_string(j.protocol)),
-                       did_you_mean(j.model, names), "known models: " + join_list(names, false)}));
+           join_notes({"unknown model for protocol " + std::string(protocol->name), did_you_mean(j.model, names),
+                       "known models: " + join_list(names, false)}));
+}
+
+// The drive table's keys the protocol reads; the others are legal but have no effect.
+void read_drive(const TableReader& parent, const toml::table& t, JointConfig& j) {
+  const TableReader r(parent.ctx(), t, parent.key_path("drive"), table_spec("joints.<name>.drive"));
+  read_described(r, j.drive);
+  if (j.protocol == nullptr) return;
+  const std::string effect = "has no effect for protocol " + quote(j.protocol->name);
+  if (j.protocol->drive_keys.empty()) {
+    parent.warn("drive", effect);
+    return;
+  }
+  for (const KeySpec& key : r.spec_keys()) {
+    if (!j.protocol->reads_drive_key(key.name) && r.find(key.name, false) != nullptr) r.warn(key.name, effect);
+  }
 }
 
 bool read_position_limits(const TableReader& r, JointConfig& j) {
@@ -211,183 +199,42 @@ void read_initial_setpoint(const TableReader& r, JointConfig& j, bool limits_ok)
   r.reject("initial_setpoint", *node, s != nullptr ? did_you_mean(s->get(), hold) : "");
 }
 
-void warn_about_pid(const TableReader& r, const PidConfig& p) {
-  if (p.tt > 0.0 && p.anti_windup != AntiWindup::kBackCalculation) {
-    r.warn("tt", "has no effect unless anti_windup = \"back_calculation\"");
-  }
-  if (p.derivative == DerivativeMode::kFiltered && p.tf == 0.0 && p.kd > 0.0) {
-    r.warn("derivative", "position is differentiated without a filter (tf = 0): kd amplifies "
-                         "encoder noise by kd * rate_hz");
-  }
-  if (r.find("derivative_window") != nullptr && p.derivative != DerivativeMode::kMovingAverage) {
-    r.warn("derivative_window", "has no effect unless derivative = \"moving_average\"");
-  }
-}
-
-PidConfig read_pid(const TableReader& r) {
-  PidConfig p;
-  r.read("kp", p.kp);
-  r.read("ki", p.ki);
-  r.read("kd", p.kd);
-  r.read("tf", p.tf);
-  r.read_choice("derivative", p.derivative);
-  r.read_choice("anti_windup", p.anti_windup);
-  r.read("tt", p.tt);
-  r.read("integral_limit", p.integral_limit);
-  r.read("b", p.b);
-  r.read("c", p.c);
-  r.read("derivative_window", p.derivative_window);
-  r.read("torque_rate_limit", p.torque_rate_limit);
-  r.read("deadband", p.deadband);
-  r.read("continuous", p.continuous);
-  warn_about_pid(r, p);
-  return p;
-}
-
-// Keys of the state-feedback table each type needs; the others have no effect.
-struct FeedbackKeys {
-  ControllerType type;
-  std::array<std::string_view, 4> needs;
-};
-constexpr std::array kFeedbackKeys{
-    FeedbackKeys{ControllerType::kStateFeedback, {"gain", "", "", ""}},
-    FeedbackKeys{ControllerType::kLqr, {"a", "b", "q", "r"}},
-    FeedbackKeys{ControllerType::kPlace, {"a", "b", "poles", ""}},
-};
-
-// Reports a missing key the type needs; warns about given keys it ignores. True when all present.
-bool check_feedback_keys(const TableReader& r, ControllerType type) {
-  const auto& needs = std::find_if(kFeedbackKeys.begin(), kFeedbackKeys.end(),
-                                   [&](const FeedbackKeys& k) { return k.type == type; })->needs;
-  bool complete = true;
-  for (const std::string_view key : {"gain", "a", "b", "q", "r", "poles"}) {
-    const bool needed = std::find(needs.begin(), needs.end(), key) != needs.end();
-    const bool given = r.find(key, false) != nullptr;
-    if (needed && !given) {
-      r.ctx().diag.error(r.where(), r.key_path(key),
-                         "required for type " + quote(to_string(type)) + "; expected " + describe(r.spec(key).rule));
-      complete = false;
-    } else if (!needed && given) {
-      r.warn(key, "has no effect for type " + quote(to_string(type)));
-    }
-  }
-  return complete;
-}
-
-// lqr / place: K from the model now, so an impossible design is a config error, not a fault.
-void design_gain(const TableReader& r, StateFeedbackConfig& f, ControllerType type) {
-  try {
-    if (type == ControllerType::kLqr) {
-      f.gain = lti::lqr(f.a, f.b, f.q, f.r).K;
-    } else {
-      lti::ComplexVector poles(static_cast<Eigen::Index>(f.poles.size()));
-      for (std::size_t i = 0; i < f.poles.size(); ++i) poles(static_cast<Eigen::Index>(i)) = f.poles[i];
-      f.gain = lti::place(f.a, f.b, poles);
-    }
-  } catch (const Error& e) {
-    r.ctx().diag.error(r.where(), r.key_path("type"),
-                       std::string(to_string(type)) + " design failed: " + e.what());
-  }
-}
-
-StateFeedbackConfig read_state_feedback(const TableReader& r, ControllerType type, Eigen::Index n) {
-  StateFeedbackConfig f;
-  if (!check_feedback_keys(r, type)) return f;
-  bool ok = true;
-  if (type == ControllerType::kStateFeedback) {
-    r.read_matrix("gain", n, 2 * n, f.gain);
-    return f;
-  }
-  ok = r.read_matrix("a", 2 * n, 2 * n, f.a) && ok;
-  ok = r.read_matrix("b", 2 * n, n, f.b) && ok;
-  if (type == ControllerType::kLqr) {
-    ok = r.read_matrix("q", 2 * n, 2 * n, f.q) && ok;
-    ok = r.read_matrix("r", n, n, f.r) && ok;
-  } else {
-    ok = r.read_poles("poles", static_cast<std::size_t>(2 * n), f.poles) && ok;
-  }
-  if (ok) design_gain(r, f, type);
-  return f;
-}
-
-bool is_dynamics(ControllerType type) {
-  return type == ControllerType::kComputedTorque || type == ControllerType::kGravityPd;
-}
-
-// The URDF must load and its moving joints be the controller's joints, in order.
-void check_urdf(const TableReader& r, const DynamicsControllerConfig& d, const std::vector<std::string>& names) {
-  std::vector<std::string> urdf_joints;
-  try {
-    urdf_joints = dynamics::Model::from_urdf_file(d.urdf.string()).joint_names();
-  } catch (const Error& e) {
-    r.ctx().diag.error(r.find("urdf")->source(), r.key_path("urdf"), e.what());
-    return;
-  }
-  const std::vector<std::string>& wanted = d.urdf_joints.empty() ? names : d.urdf_joints;
-  if (urdf_joints == wanted) return;
-  std::vector<std::string_view> have(urdf_joints.begin(), urdf_joints.end());
-  std::vector<std::string_view> want(wanted.begin(), wanted.end());
-  r.ctx().diag.error(r.find("urdf")->source(), r.key_path("urdf"),
-                     "the URDF's moving joints are " + join_list(have, true) + " but the controller's joints are " +
-                         join_list(want, true) + "; list them in the URDF's order (or map them with urdf_joints)");
-}
-
-DynamicsControllerConfig read_dynamics(const TableReader& r, const std::vector<std::string>& names) {
-  DynamicsControllerConfig d;
-  const std::size_t n = names.size();
-  std::string urdf;
-  const bool have_urdf = r.read("urdf", urdf);
-  if (have_urdf) d.urdf = r.ctx().resolve(urdf);
-  r.read_numbers("kp", n, d.kp);
-  r.read_numbers("kd", n, d.kd);
-  r.read_numbers("gravity", 3, d.gravity);
-  if (r.read_names("urdf_joints", d.urdf_joints) && d.urdf_joints.size() != n) {
-    r.reject("urdf_joints", *r.find("urdf_joints"), std::to_string(n) + " names, one per joint");
-    d.urdf_joints.clear();
-  }
-  if (have_urdf && !names.empty()) check_urdf(r, d, names);
-  return d;
-}
-
 // The controller type written in the table, if it names one (the table's keys depend on it).
 std::optional<ControllerType> peek_type(const toml::table& t) {
   const auto* type = t.get_as<std::string>("type");
   if (type == nullptr) return std::nullopt;
-  const auto it = std::find(kControllerTypeNames.begin(), kControllerTypeNames.end(), type->get());
-  if (it == kControllerTypeNames.end()) return std::nullopt;
-  return static_cast<ControllerType>(it - kControllerTypeNames.begin());
+  const auto names = controller_type_names();
+  const auto it = std::find(names.begin(), names.end(), type->get());
+  if (it == names.end()) return std::nullopt;
+  return static_cast<ControllerType>(it - names.begin());
 }
 
 /// The controller table of a joint (one name, pid allowed) or a group of joints.
 ControllerConfig read_controller(const TableReader& parent, const toml::table& t, const std::vector<std::string>& names,
-                                 bool allow_pid) {
-  const auto n = static_cast<Eigen::Index>(std::max<std::size_t>(names.size(), 1));
-  const ControllerType peeked = peek_type(t).value_or(ControllerType::kPid);
-  const bool pid = peeked == ControllerType::kPid;
-  const std::string_view spec = pid ? "joints.<name>.controller" : is_dynamics(peeked) ? "<dynamics controller>" : "<controller>";
-  const TableReader r(parent.ctx(), t, parent.key_path("controller"), table_spec(spec));
+                                 bool for_group) {
+  const ControllerKind& kind = controller_kind(peek_type(t).value_or(ControllerType::kPid));
+  const TableReader r(parent.ctx(), t, parent.key_path("controller"), table_spec(kind.table));
   ControllerConfig c;
   r.read_choice("type", c.type);
-  if (is_dynamics(peeked)) {
-    c.dynamics = read_dynamics(r, names);
-  } else if (pid) {
-    if (!allow_pid && r.find("type", false) != nullptr) {
-      r.reject("type", *r.find("type"), "a group's controller is \"state_feedback\", \"lqr\", \"place\", \"computed_torque\" or \"gravity_pd\"");
+  if (for_group && !kind.group_allowed && r.find("type", false) != nullptr) {
+    std::vector<std::string_view> allowed;
+    for (const ControllerKind& k : controller_kinds()) {
+      if (k.group_allowed) allowed.push_back(k.name);
     }
-    c.pid = read_pid(r);
-  } else {
-    c.state_feedback = read_state_feedback(r, c.type, n);
+    std::string list = join_list(allowed, true);
+    const std::size_t last = list.rfind(", ");
+    if (last != std::string::npos) list.replace(last, 2, " or ");
+    r.reject("type", *r.find("type"), "a group's controller is " + list);
   }
+  kind.read(r, c, names);
   return c;
 }
 
 ObserverConfig read_observer(const TableReader& r) {
   ObserverConfig o;
-  r.read_choice("type", o.type);
-  const bool has_alpha = r.read("alpha", o.alpha);
-  const bool has_beta = r.read("beta", o.beta);
-  r.read("accel_std", o.accel_std);
-  r.read("resolution", o.resolution);
+  const std::vector<std::string_view> read = read_described(r, o);
+  const bool has_alpha = std::find(read.begin(), read.end(), "alpha") != read.end();
+  const bool has_beta = std::find(read.begin(), read.end(), "beta") != read.end();
   if (o.type == ObserverType::kKalman) {
     if (r.find("alpha", false) != nullptr) r.warn("alpha", "has no effect for type \"kalman\"");
     if (r.find("beta", false) != nullptr) r.warn("beta", "has no effect for type \"kalman\"");
@@ -404,11 +251,9 @@ ObserverConfig read_observer(const TableReader& r) {
   return o;
 }
 
-TrajectoryConfig read_trajectory(const TableReader& r, const JointConfig& j) {
-  TrajectoryConfig t;
-  r.read("max_velocity", t.max_velocity);
-  r.read("max_acceleration", t.max_acceleration);
-  r.read("max_jerk", t.max_jerk);
+control::MotionLimits read_trajectory(const TableReader& r, const JointConfig& j) {
+  control::MotionLimits t;
+  read_described(r, t);
   if (t.max_velocity > j.velocity_limit_rad_s) {
     r.warn("max_velocity", "above the joint's velocity_limit (" + format_float(j.velocity_limit_rad_s) +
                                " rad/s): a joint that follows the setpoint trips the supervisor");
@@ -420,19 +265,17 @@ JointConfig read_joint(std::string name, const TableReader& r) {
   JointConfig j;
   j.name = std::move(name);
   read_bus_ref(r, j);
-  const bool protocol_ok = r.read_choice("protocol", j.protocol);
-  if (read_node_id(r, j) && protocol_ok) check_node_range(r, j);
-  read_model(r, j, protocol_ok);
-  if (const toml::table* t = r.read_table("drive", false)) {
-    j.drive = read_drive(TableReader(r.ctx(), *t, r.key_path("drive"), table_spec("joints.<name>.drive")));
-    if (protocol_ok && j.protocol == Protocol::kMit) r.warn("drive", "has no effect for protocol \"mit\"");
-  }
+  std::size_t protocol = 0;
+  if (r.read_choice("protocol", protocol)) j.protocol = &drivers::protocols()[protocol];
+  if (read_node_id(r, j) && j.protocol != nullptr) check_node_range(r, j);
+  read_model(r, j);
+  if (const toml::table* t = r.read_table("drive", false)) read_drive(r, *t, j);
   const bool limits_ok = read_position_limits(r, j);
   r.read("velocity_limit", j.velocity_limit_rad_s);
   r.read("torque_limit", j.torque_limit_nm);
   read_initial_setpoint(r, j, limits_ok);
   // Required unless a group runs the joint: read_groups() checks that once groups are known.
-  if (const toml::table* t = r.read_table("controller", false)) j.controller = read_controller(r, *t, {j.name}, true);
+  if (const toml::table* t = r.read_table("controller", false)) j.controller = read_controller(r, *t, {j.name}, false);
   if (const toml::table* t = r.read_table("trajectory", false)) {
     j.trajectory = read_trajectory(TableReader(r.ctx(), *t, r.key_path("trajectory"),
                                                table_spec("joints.<name>.trajectory")),
@@ -521,7 +364,7 @@ GroupConfig read_group(std::string name, const TableReader& r, Config& config, c
     }
   }
   if (const toml::table* t = r.read_table("controller")) {
-    g.controller = read_controller(r, *t, g.joints, false);
+    g.controller = read_controller(r, *t, g.joints, true);
   }
   return g;
 }
@@ -542,12 +385,10 @@ void read_groups(const TableReader& root, Config& config, const std::vector<Join
 Config read_document(Context& ctx, const toml::table& root_table) {
   const TableReader root(ctx, root_table, "", table_spec(""));
   Config config;
-  if (const toml::table* t = root.read_table("loop")) {
-    config.loop = read_loop(TableReader(ctx, *t, "loop", table_spec("loop")));
-  }
+  if (const toml::table* t = root.read_table("loop")) read_described(TableReader(ctx, *t, "loop", table_spec("loop")), config.loop);
   config.socket = read_socket(ctx, root.read_table("socket"));
   if (const toml::table* t = root.read_table("telemetry")) {
-    config.telemetry = read_telemetry(TableReader(ctx, *t, "telemetry", table_spec("telemetry")));
+    read_described(TableReader(ctx, *t, "telemetry", table_spec("telemetry")), config.telemetry);
   }
   read_buses(root, config);
   std::vector<JointSite> sites;

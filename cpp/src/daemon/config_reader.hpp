@@ -104,6 +104,7 @@ class TableReader {
   const Region& where() const { return table_.source(); }
   std::string key_path(std::string_view key) const { return join_path(path_, key); }
   const KeySpec& spec(std::string_view key) const { return key_spec(spec_, key); }
+  std::span<const KeySpec> spec_keys() const { return spec_.keys; }
 
   /// The value of `key`, or nullptr; a missing required key is reported unless told otherwise.
   const toml::node* find(std::string_view key, bool report_missing = true) const;

@@ -11,20 +11,15 @@ namespace {
 
 using Json = nlohmann::ordered_json;
 
-// Only the required keys: everything else in the parsed result is a default.
-constexpr std::string_view kMinimalConfig = R"(
-[buses.can0]
-interface = "vcan0"
-[joints.j]
-bus = "can0"
-protocol = "mit"
-node_id = 1
-model = "AK80-6"
-torque_limit = 1.0
-[joints.j.controller]
-type = "pid"
-kp = 1.0
-)";
+// Only the required keys, with the first protocol of the table: everything else in the parsed
+// result is a default.
+std::string minimal_config() {
+  const drivers::ProtocolInfo& protocol = drivers::protocols().front();
+  std::string text = "[buses.can0]\ninterface = \"vcan0\"\n[joints.j]\nbus = \"can0\"\n";
+  text += "protocol = " + detail::quote(protocol.name) + "\nnode_id = " + std::to_string(protocol.node_id_min) + "\n";
+  if (protocol.needs_model) text += "model = " + detail::quote(protocol.models().front()) + "\n";
+  return text + "torque_limit = 1.0\n[joints.j.controller]\ntype = \"pid\"\nkp = 1.0\n";
+}
 
 // The value at a schema path ("joints.<name>.controller.kp") in the minimal document's JSON.
 const Json* lookup(const Json& root, std::string_view path) {
@@ -85,7 +80,7 @@ std::string code(std::string_view text) {
 }  // namespace
 
 std::vector<ConfigKeyInfo> config_schema() {
-  const Json defaults = Json::parse(to_json(parse_config(kMinimalConfig, "<defaults>")));
+  const Json defaults = Json::parse(to_json(parse_config(minimal_config(), "<defaults>")));
   std::vector<ConfigKeyInfo> out;
   for (const detail::TableSpec& table : detail::schema_tables()) {
     for (const detail::KeySpec& key : table.keys) {

@@ -1,57 +1,20 @@
 #pragma once
 // The configuration schema as data: every table, every key, what it accepts and what it means.
-// The validator takes its key lists, rules and messages from here and docs/config.md is
-// generated from here, so the file format, its error messages and its documentation cannot drift.
-#include <cstdint>
-#include <limits>
+// Tables of a described struct (core/describe.hpp) take their keys from its describe(); the
+// others are listed here. The validator takes its key lists, rules and messages from here and
+// docs/config.md is generated from here, so the format, its messages and its docs cannot drift.
 #include <span>
 #include <string>
 #include <string_view>
 
+#include "servoloop/core/describe.hpp"
+
 namespace servoloop::daemon::detail {
 
-/// What kind of TOML value a key takes.
-enum class Kind : std::uint8_t {
-  kTable,          ///< a table of known keys
-  kNamedTables,    ///< a table whose keys are user-chosen names, each a table (buses, joints)
-  kBool,
-  kInteger,        ///< TOML integer in [min, max]
-  kNumber,         ///< TOML integer or float in the interval [min, max] (bounds may be open)
-  kString,         ///< string accepted by `accepts`
-  kChoice,         ///< one of `choices`
-  kOctalMode,      ///< permission bits as an octal string ("0660")
-  kNumberPair,     ///< [min, max], min < max
-  kHoldOrNumber,   ///< "hold" or a number
-  kMatrix,         ///< an array of rows, each an array of finite numbers (`form` gives the shape)
-  kMatrixOrList,   ///< a matrix, or an array of finite numbers meaning its diagonal
-  kPoles,          ///< an array of numbers or [re, im] pairs
-  kNameList,       ///< an array of distinct strings accepted by `accepts`
-  kNumberList,     ///< an array of finite numbers in [min, max] (`form` gives the length)
-};
-
-inline constexpr double kInf = std::numeric_limits<double>::infinity();
-
-/// What a value must be; both checks and describes itself, so messages and docs agree.
-struct Rule {
-  Kind kind = Kind::kTable;
-  double min = -kInf;
-  double max = kInf;
-  bool min_exclusive = false;
-  bool max_exclusive = false;
-  std::span<const std::string_view> choices{};
-  std::string_view unit{};   ///< "[Hz]", appended to the description
-  std::string_view form{};   ///< extra wording: what a string must look like, cross-key rules
-  bool (*accepts)(std::string_view) = nullptr;  ///< kString: is this text acceptable?
-};
-
-/// One key of a table.
-struct KeySpec {
-  std::string_view name;
-  Rule rule;
-  bool required = false;
-  std::string_view doc;
-  std::string_view default_text{};  ///< docs default when the parsed default can't show it
-};
+// The vocabulary is core's (core/describe.hpp): a key is a Param, what it accepts a ParamRule.
+using Kind = ParamKind;
+using Rule = ParamRule;
+using KeySpec = Param;
 
 /// One table of the document; `path` uses <name> for user-chosen keys.
 struct TableSpec {

@@ -2,7 +2,6 @@
 
 #include <cmath>
 
-#include "servoloop/drivers/mit_codec.hpp"
 
 namespace servoloop::daemon {
 
@@ -51,28 +50,12 @@ void KalmanJointEstimator::update(double position_rad) noexcept {
   filter_.update(y_);  // a NaN sample is rejected (counted) and the prediction kept
 }
 
-double position_resolution(const JointConfig& joint) {
-  switch (joint.protocol) {
-    case Protocol::kMit: {
-      const auto limits = drivers::mit::model_limits(joint.model);
-      constexpr double kSteps = 65535.0;  // 16-bit position field
-      if (limits) return (limits->p_max - limits->p_min) / kSteps;
-      break;
-    }
-    case Protocol::kOdrive:
-      // Positions arrive as float32 turns; the encoder behind them is unknown: assume 14 bits.
-      return 2.0 * 3.141592653589793 / 16384.0 / joint.drive.gear_ratio;
-    case Protocol::kCia402:
-      return 2.0 * 3.141592653589793 / joint.drive.increments_per_rev / joint.drive.gear_ratio;
-  }
-  return 1e-6;
-}
-
-std::unique_ptr<rt::JointEstimator> make_estimator(const JointConfig& joint, double rate_hz) {
+std::unique_ptr<rt::JointEstimator> make_estimator(const JointConfig& joint, const drivers::Drive& drive,
+                                                   double rate_hz) {
   if (!joint.observer) return nullptr;
   const ObserverConfig& o = *joint.observer;
   const double dt = 1.0 / rate_hz;
-  const double q = o.resolution > 0.0 ? o.resolution : position_resolution(joint);
+  const double q = o.resolution > 0.0 ? o.resolution : drive.position_resolution_rad();
   if (o.type == ObserverType::kKalman) {
     return std::make_unique<KalmanJointEstimator>(dt, o.accel_std, q * q / 12.0, joint.velocity_limit_rad_s);
   }

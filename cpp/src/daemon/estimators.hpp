@@ -3,6 +3,7 @@
 #include <memory>
 
 #include "servoloop/daemon/config.hpp"
+#include "servoloop/drivers/drive.hpp"
 #include "servoloop/lti/observers.hpp"
 #include "servoloop/rt/joint_estimator.hpp"
 
@@ -28,10 +29,9 @@ class KalmanJointEstimator final : public rt::JointEstimator {
   lti::Vector x0_;
 };
 
-/// Position step of the joint's drive protocol [rad] (the encoder resolution it reports).
-double position_resolution(const JointConfig& joint);
-
-/// The estimator a joint's observer table asks for, at rate_hz; nullptr without one.
-std::unique_ptr<rt::JointEstimator> make_estimator(const JointConfig& joint, double rate_hz);
+/// The estimator a joint's observer table asks for, at rate_hz; nullptr without one. Its
+/// measurement noise is the observer's resolution, or else the drive's position step.
+std::unique_ptr<rt::JointEstimator> make_estimator(const JointConfig& joint, const drivers::Drive& drive,
+                                                   double rate_hz);
 
 }  // namespace servoloop::daemon

@@ -1,5 +1,6 @@
 #pragma once
-// Config -> objects: the one place that knows which class implements which config choice.
+// Config -> objects: buses, drives (through the drivers' protocol table) and controllers
+// (through the controller table); which class implements which choice is said in those tables.
 #include <memory>
 #include <optional>
 
@@ -14,7 +15,7 @@ namespace servoloop::daemon {
 /// Open the bus a BusConfig names (SocketCAN).
 std::unique_ptr<can::Bus> make_bus(const BusConfig& bus);
 
-/// The drive for a joint's protocol, node id and model.
+/// The drive for a joint's protocol, node id, model and drive settings.
 std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint);
 
 /// The joint's own controller, running at rate_hz.

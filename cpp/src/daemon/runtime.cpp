@@ -11,8 +11,7 @@
 
 #include "estimators.hpp"
 #include "servoloop/drivers/canopen_codec.hpp"
-#include "servoloop/drivers/canopen_sdo_client.hpp"
-#include "servoloop/drivers/cia402_drive.hpp"
+#include "servoloop/drivers/protocols.hpp"
 #include "factories.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
@@ -57,7 +56,7 @@ Runtime::Runtime(Config config) : config_(std::move(config)) {
     lj.torque_limit_nm = j.torque_limit_nm;
     lj.limits = {j.position_min_rad, j.position_max_rad, j.velocity_limit_rad_s};
     lj.setpoint_limits = setpoint_limits(j);
-    estimators_.push_back(make_estimator(j, config_.loop.rate_hz));
+    estimators_.push_back(make_estimator(j, *drives_.back(), config_.loop.rate_hz));
     lj.estimator = estimators_.back().get();
     joints.push_back(lj);
     if (!j.group.empty()) continue;
@@ -75,12 +74,12 @@ Runtime::Runtime(Config config) : config_(std::move(config)) {
   lp.supervisor.overrun_limit = config_.loop.overrun_limit;
   lp.supervisor.tx_blocked_cycles = config_.loop.tx_blocked_cycles;
   for (const BusConfig& b : config_.buses) {
-    // CiA 402 drives latch their RPDOs on SYNC: a bus carrying one gets it whatever the file says.
-    const bool cia402 = std::any_of(config_.joints.begin(), config_.joints.end(), [&](const JointConfig& j) {
-      return j.bus == b.name && j.protocol == Protocol::kCia402;
+    // A protocol that latches its commands on SYNC gets one on its bus whatever the file says.
+    const bool needed = std::any_of(config_.joints.begin(), config_.joints.end(), [&](const JointConfig& j) {
+      return j.bus == b.name && j.protocol->needs_sync;
     });
-    lp.buses.push_back({.send_sync = b.sync || cia402});
-    sync_bus_.push_back(b.sync || cia402);
+    lp.buses.push_back({.send_sync = b.sync || needed});
+    sync_bus_.push_back(b.sync || needed);
   }
   for (const auto& bus : buses_) reopeners_.emplace_back(*bus);
   loop_ = std::make_unique<rt::ControlLoop>(lp, raw(buses_), std::move(joints), std::move(groups),
@@ -107,16 +106,13 @@ void Runtime::send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::F
 }
 
 void Runtime::configure_nodes() {
+  // Frames of other drives read while a node's set-up waits for its answers go to their drives.
+  const drivers::FrameSink others = [this](const can::Frame& f) {
+    for (auto& d : drives_) d->handle(f);
+  };
   for (std::size_t i = 0; i < drives_.size(); ++i) {
-    const auto* cia = dynamic_cast<const drivers::Cia402Drive*>(drives_[i].get());
-    if (cia == nullptr) continue;
-    can::Bus& bus = *buses_[loop_->joint_bus(i)];
-    // Frames of other drives read while waiting for SDO answers go to their drives.
-    drivers::canopen::SdoClient sdo(bus, cia->params().node_id,
-                                    {.on_frame = [this](const can::Frame& f) {
-                                      for (auto& d : drives_) d->handle(f);
-                                    }});
-    drivers::setup_cia402_node(bus, sdo, *cia);
+    const drivers::ProtocolInfo& protocol = *config_.joints[i].protocol;
+    if (protocol.set_up != nullptr) protocol.set_up(*buses_[loop_->joint_bus(i)], *drives_[i], others);
   }
 }
 
@@ -156,7 +152,7 @@ void Runtime::enable(std::chrono::milliseconds timeout) {
     for (std::size_t i = 0; i < drives_.size(); ++i) {
       if (drives_[i]->feedback_count() != 0 && drives_[i]->ready()) continue;
       const JointConfig& j = config_.joints[i];
-      silent += (silent.empty() ? "" : ", ") + j.name + " (" + std::string(to_string(j.protocol)) + " node " +
+      silent += (silent.empty() ? "" : ", ") + j.name + " (" + std::string(j.protocol->name) + " node " +
                 std::to_string(j.node_id) + " on bus " + j.bus +
                 (drives_[i]->feedback_count() != 0 ? ": answers but is not ready" : "") + ")";
     }

@@ -1,6 +1,7 @@
 #include "servoloop/drivers/cia402_drive.hpp"
 
 #include <array>
+#include <numbers>
 #include <cmath>
 #include <cstdio>
 #include <string>
@@ -296,6 +297,10 @@ void setup_cia402_node(can::Bus& bus, canopen::SdoClient& sdo, const Cia402Drive
                         std::string(cia402::mode_name(p.mode)) + ") to 6060h:00");
   }
   canopen::send_nmt(bus, canopen::NmtCommand::kStart, p.node_id);
+}
+
+double Cia402Drive::position_resolution_rad() const noexcept {
+  return 2.0 * std::numbers::pi / params_.scaling.increments_per_rev / params_.scaling.gear_ratio;
 }
 
 }  // namespace servoloop::drivers

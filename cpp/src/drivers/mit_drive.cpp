@@ -122,4 +122,9 @@ std::size_t MitDrive::encode_set_zero(std::span<can::Frame> out) noexcept {
   return 1;
 }
 
+double MitDrive::position_resolution_rad() const noexcept {
+  constexpr double kSteps = 65535.0;  // 16-bit position field
+  return (params_.limits.p_max - params_.limits.p_min) / kSteps;
+}
+
 }  // namespace servoloop::drivers

@@ -174,4 +174,9 @@ std::size_t OdriveDrive::encode_request(od::Cmd cmd, std::span<can::Frame> out) 
   return 1;
 }
 
+double OdriveDrive::position_resolution_rad() const noexcept {
+  constexpr double kCountsPerTurn = 16384.0;  // 14-bit encoder, assumed (CANSimple does not say)
+  return 2.0 * std::numbers::pi / kCountsPerTurn / params_.gear_ratio;
+}
+
 }  // namespace servoloop::drivers

@@ -200,7 +200,7 @@ TEST(ConfigValues, DefaultsAreTheDocumentedOnes) {
   const JointConfig& j = c.joints[0];
   EXPECT_EQ(j.name, "shoulder");
   EXPECT_EQ(j.bus, "can0");
-  EXPECT_EQ(j.protocol, Protocol::kMit);
+  EXPECT_EQ(j.protocol->name, "mit");
   EXPECT_EQ(j.node_id, 1u);
   EXPECT_EQ(j.model, "AK80-6");
   EXPECT_EQ(j.position_min_rad, -12.5);
@@ -209,7 +209,7 @@ TEST(ConfigValues, DefaultsAreTheDocumentedOnes) {
   EXPECT_EQ(j.torque_limit_nm, 5.0);
   EXPECT_FALSE(j.initial_setpoint_rad.has_value());
   EXPECT_EQ(j.controller.type, ControllerType::kPid);
-  const PidConfig& p = j.controller.pid;
+  const control::PidJointOptions& p = j.controller.pid;
   EXPECT_EQ(p.kp, 20.0);
   EXPECT_EQ(p.ki, 0.0);
   EXPECT_EQ(p.kd, 0.0);
@@ -221,8 +221,8 @@ TEST(ConfigValues, DefaultsAreTheDocumentedOnes) {
   EXPECT_EQ(p.b, 1.0);
   EXPECT_EQ(p.c, 0.0);
   EXPECT_EQ(p.derivative_window, 3u);
-  EXPECT_EQ(p.torque_rate_limit, std::numeric_limits<double>::infinity());
-  EXPECT_EQ(p.deadband, 0.0);
+  EXPECT_EQ(p.torque_rate_limit_nm_s, std::numeric_limits<double>::infinity());
+  EXPECT_EQ(p.deadband_rad, 0.0);
   EXPECT_FALSE(p.continuous);
   EXPECT_FALSE(j.trajectory.has_value());
   EXPECT_TRUE(c.warnings.empty());
@@ -259,7 +259,7 @@ TEST(ConfigValues, EveryKeyIsReadAndJointsKeepFileOrder) {
   EXPECT_EQ(z.velocity_limit_rad_s, 7.0);
   EXPECT_EQ(z.torque_limit_nm, 12.5);
   EXPECT_EQ(z.initial_setpoint_rad, 0.25);
-  const PidConfig& p = z.controller.pid;
+  const control::PidJointOptions& p = z.controller.pid;
   EXPECT_EQ(p.kp, 150.0);
   EXPECT_EQ(p.ki, 3.5);
   EXPECT_EQ(p.kd, 2.25);
@@ -270,8 +270,8 @@ TEST(ConfigValues, EveryKeyIsReadAndJointsKeepFileOrder) {
   EXPECT_EQ(p.integral_limit, 4.0);
   EXPECT_EQ(p.b, 0.5);
   EXPECT_EQ(p.c, 0.25);
-  EXPECT_EQ(p.torque_rate_limit, 500.0);
-  EXPECT_EQ(p.deadband, 0.002);
+  EXPECT_EQ(p.torque_rate_limit_nm_s, 500.0);
+  EXPECT_EQ(p.deadband_rad, 0.002);
   EXPECT_TRUE(p.continuous);
   ASSERT_TRUE(z.trajectory.has_value());
   EXPECT_EQ(z.trajectory->max_velocity, 3.5);
@@ -467,8 +467,8 @@ TEST(ConfigErrors, MissingOrUnreadableFileIsNamed) {
 
 TEST(ConfigErrors, KnownModelsHookChecksTheModelName) {
   ParseOptions options;
-  options.known_models = [](Protocol p) {
-    return p == Protocol::kMit ? std::vector<std::string>{"AK10-9", "AK80-6", "AK80-9"} : std::vector<std::string>{};
+  options.known_models = [](const drivers::ProtocolInfo& p) {
+    return p.name == "mit" ? std::vector<std::string>{"AK10-9", "AK80-6", "AK80-9"} : std::vector<std::string>{};
   };
   EXPECT_NO_THROW(parse_config(kMinimal, "<string>", options));
   std::string text(kMinimal);
@@ -479,8 +479,12 @@ TEST(ConfigErrors, KnownModelsHookChecksTheModelName) {
                          "known models: AK10-9, AK80-6, AK80-9"),
             std::string::npos)
       << message;
-  // Without the hook any printable name is stored as written.
-  EXPECT_EQ(parse_config(text).joints[0].model, "ak80-6");
+  // Without the hook the protocol's own catalogue (drivers::protocols()) decides: the file is
+  // refused when it is loaded, not when the daemon builds the drive.
+  EXPECT_NE(error_of(text).find("unknown model for protocol mit; did you mean \"AK80-6\"? known models: AK10-9, "
+                                "AK60-6, AK70-10, AK80-6, AK80-9, AK80-64, AK80-6-V1.1, AK80-9-V1.1, MiniCheetah"),
+            std::string::npos)
+      << error_of(text);
 }
 
 // --- warnings --------------------------------------------------------------------------------
@@ -537,10 +541,13 @@ TEST(ConfigJson, NormalizedDocumentMirrorsTheSchema) {
                       R"("initial_setpoint":"hold","controller":{"type":"pid","kp":20.0,)"),
             std::string::npos)
       << json;
+  // The PID keys in their describe() order (control/pid_controller.hpp), the window beside its mode.
+  EXPECT_NE(json.find(R"("derivative":"measured","derivative_window":3,"anti_windup":"clamp",)"), std::string::npos)
+      << json;
   EXPECT_NE(json.find(R"("integral_limit":null)"), std::string::npos) << json;
   EXPECT_NE(json.find(R"("mode":"0660")"), std::string::npos) << json;
   EXPECT_NE(json.find(R"("csv":null)"), std::string::npos) << json;
-  EXPECT_NE(json.find(R"("c":0.0,"derivative_window":3,"torque_rate_limit":null,"deadband":0.0,)"
+  EXPECT_NE(json.find(R"("c":0.0,"torque_rate_limit":null,"deadband":0.0,)"
                       R"("continuous":false},"trajectory":null,"observer":null,"group":null})"),
             std::string::npos)
       << json;
@@ -606,7 +613,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
 }
 
 TEST(ConfigEnums, NamesAreTheTomlSpellings) {
-  EXPECT_EQ(to_string(Protocol::kMit), "mit");
+  EXPECT_EQ(drivers::find_protocol("mit")->name, "mit");
   EXPECT_EQ(to_string(ControllerType::kPid), "pid");
   EXPECT_EQ(to_string(DerivativeMode::kFiltered), "filtered");
   EXPECT_EQ(to_string(AntiWindup::kBackCalculation), "back_calculation");

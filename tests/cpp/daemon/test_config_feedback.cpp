@@ -203,7 +203,7 @@ TEST(ConfigObserver, EstimatorsTrackARampAndIgnoreNaN) {
   for (const char* type : {"alpha_beta", "kalman"}) {
     SCOPED_TRACE(type);
     const Config c = parse_config(with(pid + "[joints.shoulder.observer]\ntype = \"" + type + "\"\naccel_std = 200"));
-    const auto est = make_estimator(c.joints[0], 1000.0);
+    const auto est = make_estimator(c.joints[0], *make_drive(c.joints[0]), 1000.0);
     ASSERT_NE(est, nullptr);
     est->reset(0.0);
     servoloop::test::AllocationGuard guard;
@@ -214,7 +214,8 @@ TEST(ConfigObserver, EstimatorsTrackARampAndIgnoreNaN) {
     EXPECT_NEAR(est->position_rad(), 1.0005, 1e-6);  // the prediction one sample on
     EXPECT_TRUE(std::isfinite(est->position_rad()));
   }
-  EXPECT_EQ(make_estimator(parse_config(with(pid)).joints[0], 1000.0), nullptr);
+  const Config plain = parse_config(with(pid));
+  EXPECT_EQ(make_estimator(plain.joints[0], *make_drive(plain.joints[0]), 1000.0), nullptr);
 }
 
 TEST(ConfigDynamics, AComputedTorqueGroupLoadsItsUrdfAndCancelsGravity) {

@@ -6,6 +6,7 @@
 // Every option is per axis (the diagonal Kp, Ki, Kd of the textbook form); sizes are fixed at
 // construction and update() is noexcept and allocation-free. docs/pid.md explains each option.
 #include <Eigen/Core>
+#include <array>
 #include <cstdint>
 #include <string_view>
 #include <vector>
@@ -32,7 +33,15 @@ enum class PidCompat : std::uint8_t {
   kSimplePid,  ///< the simple-pid package (PID.__call__ with dt), bit for bit
 };
 
-/// Spellings used by Python and the daemon config: "filtered", "moving_average", "measured".
+/// Spelling of each DerivativeMode, indexed by its value (Python and the daemon config).
+inline constexpr std::array<std::string_view, 3> kDerivativeModeNames{"filtered", "moving_average",
+                                                                      "measured"};
+/// Spelling of each AntiWindup, indexed by its value.
+inline constexpr std::array<std::string_view, 3> kAntiWindupNames{"none", "clamp", "back_calculation"};
+/// Spelling of each PidCompat, indexed by its value.
+inline constexpr std::array<std::string_view, 2> kCompatNames{"none", "simple_pid"};
+
+/// Parses "filtered", "moving_average", "measured".
 DerivativeMode parse_derivative_mode(std::string_view name);  // throws ConfigError
 /// "none", "clamp", "back_calculation".
 AntiWindup parse_anti_windup(std::string_view name);  // throws ConfigError

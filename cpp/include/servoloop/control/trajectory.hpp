@@ -6,6 +6,8 @@
 #include <limits>
 #include <string_view>
 
+#include "servoloop/core/describe.hpp"
+
 namespace servoloop::control {
 
 /// Symmetric motion limits; each must be finite and > 0 (max_jerk may be +inf where a type
@@ -18,6 +20,17 @@ struct MotionLimits {
   /// Throws ConfigError naming `who`, the bad field and what would be accepted.
   void validate(std::string_view who, bool jerk_may_be_infinite = false) const;
 };
+
+/// The daemon's `joints.<name>.trajectory` keys (joint units: rad).
+template <class V, class P>
+  requires described_as<P, MotionLimits>
+constexpr void describe(V&& v, P& p) {
+  v(Param{"max_velocity", number_above(0, "[rad/s]"), "bound on the setpoint's |velocity|", kRequired},
+    p.max_velocity);
+  v(Param{"max_acceleration", number_above(0, "[rad/s^2]"), "bound on the setpoint's |acceleration|", kRequired},
+    p.max_acceleration);
+  v(Param{"max_jerk", number_above(0, "[rad/s^3]"), "bound on the setpoint's |jerk|", kRequired}, p.max_jerk);
+}
 
 /// Position, velocity and acceleration of one axis at one instant.
 struct MotionState {

@@ -16,39 +16,30 @@
 #include <string_view>
 #include <vector>
 
-#include "servoloop/control/pid.hpp"
+#include "servoloop/control/pid_controller.hpp"
+#include "servoloop/control/trajectory.hpp"
+#include "servoloop/core/describe.hpp"
+#include "servoloop/drivers/protocols.hpp"
 
 namespace servoloop::daemon {
 
-/// Drive protocol of a joint (value of `joints.<name>.protocol`).
-enum class Protocol : std::uint8_t { kMit, kOdrive, kCia402 };
-/// TOML spelling of each Protocol, indexed by its value.
-inline constexpr std::array<std::string_view, 3> kProtocolNames{"mit", "odrive", "cia402"};
-
-/// Controller kind of a joint or group (value of `controller.type`).
+/// Controller kind of a joint or group (value of `controller.type`); the index of its row in
+/// the controller table (controller_types()).
 enum class ControllerType : std::uint8_t { kPid, kStateFeedback, kLqr, kPlace, kComputedTorque, kGravityPd };
-/// TOML spelling of each ControllerType, indexed by its value.
-inline constexpr std::array<std::string_view, 6> kControllerTypeNames{"pid",   "state_feedback",  "lqr",
-                                                                      "place", "computed_torque", "gravity_pd"};
 
 /// Estimator in front of a joint's controller (value of `joints.<name>.observer.type`).
 enum class ObserverType : std::uint8_t { kAlphaBeta, kKalman };
 /// TOML spelling of each ObserverType, indexed by its value.
 inline constexpr std::array<std::string_view, 2> kObserverTypeNames{"alpha_beta", "kalman"};
 
-// The PID options are control::'s own enums (parse/to_string in control/pid.hpp), so the config
-// and the controller cannot disagree on what a choice means.
+// The PID options are control::'s own enums and spellings, so the config and the controller
+// cannot disagree on what a choice means.
 using control::AntiWindup;
 using control::DerivativeMode;
-/// TOML spelling of each DerivativeMode, indexed by its value (== control::to_string()).
-inline constexpr std::array<std::string_view, 3> kDerivativeModeNames{"filtered", "moving_average",
-                                                                      "measured"};
-/// TOML spelling of each AntiWindup, indexed by its value (== control::to_string()).
-inline constexpr std::array<std::string_view, 3> kAntiWindupNames{"none", "clamp",
-                                                                  "back_calculation"};
+using control::kAntiWindupNames;
+using control::kDerivativeModeNames;
 
-/// TOML spelling of an enum value ("mit", "pid", "measured", "clamp", ...).
-std::string_view to_string(Protocol value) noexcept;
+/// TOML spelling of an enum value ("pid", "kalman", ...).
 std::string_view to_string(ControllerType value) noexcept;
 std::string_view to_string(ObserverType value) noexcept;
 using control::to_string;  // DerivativeMode, AntiWindup
@@ -63,6 +54,27 @@ struct LoopConfig {
   std::uint32_t overrun_limit = 0;     ///< consecutive overruns before a fault; 0 = count only
   std::uint32_t tx_blocked_cycles = 10;  ///< consecutive cycles a bus refuses frames before a fault
 };
+
+template <class V, class P>
+  requires described_as<P, LoopConfig>
+constexpr void describe(V&& v, P& p) {
+  v(Param{"rate_hz", number_in(1, 20000, "[Hz]"), "control rate; the period is 1/rate_hz"}, p.rate_hz);
+  v(Param{"priority", integer_in(0, 99),
+          "SCHED_FIFO priority of the control thread; 0 = don't ask for real-time scheduling"},
+    p.priority);
+  v(Param{"cpu", integer_in(-1, 1023), "CPU the control thread is pinned to; -1 = no pinning"}, p.cpu);
+  v(Param{"lock_memory", boolean(), "mlockall() before starting, so page faults cannot stall the loop"},
+    p.lock_memory);
+  v(Param{"watchdog_cycles", integer_in(1, 100000),
+          "a joint whose feedback is missing this many consecutive cycles faults the loop"},
+    p.watchdog_cycles);
+  v(Param{"overrun_limit", integer_in(0, 1000000),
+          "0 = only count overruns; N > 0 = fault after N consecutive overruns"},
+    p.overrun_limit);
+  v(Param{"tx_blocked_cycles", integer_in(1, 1000000),
+          "a bus that refuses frames (transmit queue full) this many consecutive cycles faults the loop"},
+    p.tx_blocked_cycles);
+}
 
 /// Default control socket: $SERVOLOOP_RUNTIME_DIR/servoloopd.sock when that variable is set and
 /// not empty, else /run/servoloop/servoloopd.sock.
@@ -81,48 +93,44 @@ struct TelemetryConfig {
   std::uint32_t decimation = 1;       ///< record every Nth cycle
 };
 
+namespace detail {
+bool path_text(std::string_view text);       ///< not empty, no NUL
+bool interface_name(std::string_view text);  ///< what Linux dev_valid_name() accepts, plainly
+}  // namespace detail
+
+template <class V, class P>
+  requires described_as<P, TelemetryConfig>
+constexpr void describe(V&& v, P& p) {
+  v(Param{"csv", string_of(detail::path_text, "a file path"),
+          "CSV file of telemetry records; relative to the config file's directory", false, "none (no CSV)"},
+    p.csv);
+  v(Param{"ring_capacity", integer_in(16, 1048576),
+          "records buffered between the loop and the writer (rounded up to a power of two)"},
+    p.ring_capacity);
+  v(Param{"decimation", integer_in(1, 1000000), "record every Nth cycle"}, p.decimation);
+}
+
 /// `[buses.<name>]`: one CAN interface.
 struct BusConfig {
   std::string name;       ///< the table key, referenced by joints.<name>.bus
   std::string interface;  ///< Linux network interface ("can0", "vcan0")
   bool fd = false;        ///< CAN FD frames enabled
-  bool sync = false;      ///< send a CANopen SYNC after each cycle's commands (CiA 402 drives need it)
+  bool sync = false;      ///< send a CANopen SYNC after each cycle's commands (forced on where a protocol needs it)
 };
 
-/// `[joints.<name>.controller]` when type = "pid": a 2-DOF PID producing torque [N m].
-struct PidConfig {
-  double kp = 0.0;  ///< proportional gain [N m/rad]
-  double ki = 0.0;  ///< integral gain [N m/(rad s)]
-  double kd = 0.0;  ///< derivative gain [N m s/rad]
-  double tf = 0.0;  ///< derivative filter time constant [s]; 0 = unfiltered
-  DerivativeMode derivative = DerivativeMode::kMeasured;  ///< source of the D term
-  std::uint32_t derivative_window = 3;  ///< samples averaged by derivative = "moving_average"
-  AntiWindup anti_windup = AntiWindup::kClamp;                ///< integrator protection
-  double tt = 0.0;  ///< back-calculation tracking time [s]; 0 = automatic
-  double integral_limit = std::numeric_limits<double>::infinity();  ///< bound on |I| [N m]
-  double b = 1.0;   ///< setpoint weight of the P term
-  double c = 0.0;   ///< setpoint weight of the D term
-  double torque_rate_limit = std::numeric_limits<double>::infinity();  ///< bound on |du/dt| [N m/s]
-  double deadband = 0.0;    ///< dead zone on the position error [rad]
-  bool continuous = false;  ///< continuous joint: position errors wrapped to [-pi, pi]
-};
-
-/// `[joints.<name>.drive]`: how the drive's own units map to the joint (ODrive, CiA 402). The
-/// daemon's controllers command torque: ODrive torque control, CiA 402 cyclic synchronous torque.
-struct DriveConfig {
-  double gear_ratio = 1.0;              ///< motor turns per joint turn
-  double increments_per_rev = 65536.0;  ///< cia402: position increments per motor turn (608Fh)
-  double rated_torque = 1.0;            ///< cia402: motor rated torque 6076h [N m] (torque is in per mille of it)
-  std::uint32_t heartbeat_ms = 100;     ///< cia402: heartbeat the node is told to produce (1017h) [ms]
-};
-
-/// `[joints.<name>.trajectory]`: the client's position setpoint becomes a target reached through
-/// a jerk-limited setpoint filter that never exceeds these limits.
-struct TrajectoryConfig {
-  double max_velocity = 0.0;      ///< [rad/s]
-  double max_acceleration = 0.0;  ///< [rad/s^2]
-  double max_jerk = 0.0;          ///< [rad/s^3]
-};
+template <class V, class P>
+  requires described_as<P, BusConfig>
+constexpr void describe(V&& v, P& p) {
+  v(Param{"interface",
+          string_of(detail::interface_name,
+                    "a Linux interface name of 1..15 characters of [A-Za-z0-9_.-], used by one bus only"),
+          "network interface of the bus (can0, vcan0)", kRequired},
+    p.interface);
+  v(Param{"fd", boolean(), "CAN FD frames enabled"}, p.fd);
+  v(Param{"sync", boolean(),
+          "send a CANopen SYNC (id 0x080) after the cycle's command frames (CiA 402 drives latch RPDOs on it)"},
+    p.sync);
+}
 
 /// A state-feedback controller (type "state_feedback", "lqr" or "place") of N joints on the
 /// state x = [q_1..q_N, qd_1..qd_N]: tau = tau_ff + K (x_ref - x). lqr and place design K at
@@ -149,7 +157,7 @@ struct DynamicsControllerConfig {
 /// `[joints.<name>.controller]` or `[groups.<name>.controller]`.
 struct ControllerConfig {
   ControllerType type = ControllerType::kPid;  ///< which controller runs the joint(s)
-  PidConfig pid;                               ///< gains when type == kPid
+  control::PidJointOptions pid;                ///< gains when type == kPid (torque_limit_nm: the joint's)
   StateFeedbackConfig state_feedback;          ///< when type is state_feedback, lqr or place
   DynamicsControllerConfig dynamics;           ///< when type is computed_torque or gravity_pd
 };
@@ -164,21 +172,43 @@ struct ObserverConfig {
   double resolution = 0.0;   ///< encoder resolution [rad] (quantization noise q^2/12); 0 = the drive's
 };
 
+template <class V, class P>
+  requires described_as<P, ObserverConfig>
+constexpr void describe(V&& v, P& p) {
+  v(Param{"type", choice(kObserverTypeNames),
+          "\"alpha_beta\" = steady-state alpha-beta tracker; \"kalman\" = Kalman filter on the "
+          "constant-velocity model (its gain converges from the prior)",
+          kRequired},
+    p.type);
+  v(Param{"alpha", number_in(0, 2, ""),
+          "alpha_beta: position gain; with beta, replaces the gains from accel_std and resolution", false,
+          "0 (derived)"},
+    p.alpha);
+  v(Param{"beta", number_in(0, 2, ""), "alpha_beta: velocity gain (beta/dt per sample)", false, "0 (derived)"},
+    p.beta);
+  v(Param{"accel_std", number_above(0, "[rad/s^2]"),
+          "standard deviation of the white acceleration the model allows (process noise)"},
+    p.accel_std);
+  v(Param{"resolution", number_at_least(0, "[rad]"),
+          "encoder resolution: measurement noise q^2/12; 0 = the drive protocol's position step"},
+    p.resolution);
+}
+
 /// `[joints.<name>]`: one actuated joint, one drive.
 struct JointConfig {
   std::string name;                   ///< the table key
   std::string bus;                    ///< name of the BusConfig the drive is on
-  Protocol protocol = Protocol::kMit; ///< drive protocol
-  std::uint32_t node_id = 0;          ///< node id on the bus (1..127 for mit), unique per bus
-  std::string model;                  ///< drive model as written ("AK80-6"); required for mit
-  DriveConfig drive;                  ///< unit mapping of odrive and cia402 drives
+  const drivers::ProtocolInfo* protocol = nullptr;  ///< drive protocol (a drivers::protocols() row)
+  std::uint32_t node_id = 0;          ///< node id on the bus, in the protocol's range, unique per bus
+  std::string model;                  ///< drive model as written ("AK80-6"); required where the protocol says
+  drivers::DriveSettings drive;       ///< unit mapping (the keys the protocol reads)
   double position_min_rad = -12.5;    ///< lower position limit [rad]
   double position_max_rad = 12.5;     ///< upper position limit [rad]
   double velocity_limit_rad_s = 50.0; ///< |velocity| limit [rad/s]
   double torque_limit_nm = 0.0;       ///< |torque| limit [N m] (required in the file)
   std::optional<double> initial_setpoint_rad;  ///< [rad]; none = hold the position at enable
   ControllerConfig controller;                 ///< the joint's controller (unused when in a group)
-  std::optional<TrajectoryConfig> trajectory;  ///< none = setpoints are used as sent
+  std::optional<control::MotionLimits> trajectory;  ///< setpoint shaping limits; none = used as sent
   std::optional<ObserverConfig> observer;      ///< none = the controller sees the drive's values
   std::string group;                           ///< the group whose controller runs it; empty = own
 };
@@ -210,11 +240,12 @@ struct Config {
 };
 
 /// Model names a protocol's codec knows; an empty list accepts any model.
-using ModelCatalog = std::function<std::vector<std::string>(Protocol)>;
+using ModelCatalog = std::function<std::vector<std::string>(const drivers::ProtocolInfo&)>;
 
 /// Optional knobs of parse_config / load_config_file.
 struct ParseOptions {
-  /// When set, `model` must be one of the names it returns for the joint's protocol.
+  /// When set, `model` must be one of the names it returns for the joint's protocol (instead of
+  /// the names the protocol's row knows).
   ModelCatalog known_models;
   /// Relative socket/CSV paths are resolved against this directory; empty = keep them as written.
   std::filesystem::path base_dir;

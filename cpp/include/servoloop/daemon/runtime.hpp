@@ -66,7 +66,7 @@ class Runtime {
   static void* thread_main(void* self);
   /// Every drive's (or, with only_unready, every drive not yet ready's) frames from encode.
   void send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept, bool only_unready = false);
-  /// Configure CANopen nodes over SDO (PDO mapping, mode, heartbeat) and start them.
+  /// Run each protocol's node set-up (CiA 402: PDO mapping, mode, heartbeat over SDO; NMT start).
   void configure_nodes();
   /// One SYNC on every bus that carries one (CiA 402), outside the loop (enable, stop).
   void send_sync();

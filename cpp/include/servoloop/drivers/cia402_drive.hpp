@@ -56,7 +56,9 @@ class Cia402Drive final : public Drive {
   /// controlword/statusword/target mapping).
   explicit Cia402Drive(const Cia402DriveParams& params);
 
-  std::string_view protocol() const noexcept override { return "cia402"; }
+  /// Name of the protocol (drivers::protocols() row, `joints.<name>.protocol`).
+  static constexpr std::string_view kProtocol = "cia402";
+  std::string_view protocol() const noexcept override { return kProtocol; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   /// TPDOs, heartbeat and EMCY of our node; everything else is kNotMine.
   FrameResult handle(const can::Frame& frame) noexcept override;
@@ -92,6 +94,8 @@ class Cia402Drive final : public Drive {
   /// The last EMCY received (nullopt before any).
   const std::optional<canopen::Emcy>& last_emcy() const noexcept { return last_emcy_; }
   const Cia402DriveParams& params() const noexcept { return params_; }
+  /// One position increment (608Fh) on the joint side.
+  double position_resolution_rad() const noexcept override;
   const Cia402DriveCounters& counters() const noexcept { return counters_; }
 
  private:

@@ -51,6 +51,10 @@ class Drive {
   /// several encode_enable rounds). Drives that are ready once they answer keep the default.
   virtual bool ready() const noexcept { return true; }
 
+  /// Smallest position step the drive reports [rad], joint side (its encoder or wire resolution);
+  /// estimators take it as the measurement's quantization.
+  virtual double position_resolution_rad() const noexcept = 0;
+
   /// Largest number of frames any encode_* call writes (sizes the loop's send batch).
   virtual std::size_t max_frames_per_call() const noexcept { return 1; }
 };

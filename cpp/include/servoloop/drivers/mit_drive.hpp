@@ -39,7 +39,9 @@ class MitDrive final : public Drive {
   /// Throws ConfigError when node id, reply id or limits are invalid (names the value).
   explicit MitDrive(const MitDriveParams& params);
 
-  std::string_view protocol() const noexcept override { return "mit"; }
+  /// Name of the protocol (drivers::protocols() row, `joints.<name>.protocol`).
+  static constexpr std::string_view kProtocol = "mit";
+  std::string_view protocol() const noexcept override { return kProtocol; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   FrameResult handle(const can::Frame& frame) noexcept override;
   const JointState& state() const noexcept override { return state_; }
@@ -57,6 +59,8 @@ class MitDrive final : public Drive {
   std::size_t encode_set_zero(std::span<can::Frame> out) noexcept;
 
   const MitDriveParams& params() const noexcept { return params_; }
+  /// One step of the 16-bit position field over the model's range.
+  double position_resolution_rad() const noexcept override;
   const MitDriveCounters& counters() const noexcept { return counters_; }
   /// Last decoded reply as the codec saw it (motor id, raw temperature, error code).
   const mit::MitReply& last_reply() const noexcept { return last_reply_; }

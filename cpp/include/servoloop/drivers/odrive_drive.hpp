@@ -49,7 +49,9 @@ class OdriveDrive final : public Drive {
   /// Throws ConfigError when node id or gear ratio is invalid (names the value and the range).
   explicit OdriveDrive(const OdriveDriveParams& params);
 
-  std::string_view protocol() const noexcept override { return "odrive"; }
+  /// Name of the protocol (drivers::protocols() row, `joints.<name>.protocol`).
+  static constexpr std::string_view kProtocol = "odrive";
+  std::string_view protocol() const noexcept override { return kProtocol; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   FrameResult handle(const can::Frame& frame) noexcept override;
   const JointState& state() const noexcept override { return state_; }
@@ -71,6 +73,9 @@ class OdriveDrive final : public Drive {
   std::size_t encode_request(odrive::Cmd cmd, std::span<can::Frame> out) noexcept;
 
   const OdriveDriveParams& params() const noexcept { return params_; }
+  /// Positions arrive as float32 turns from an encoder CANSimple does not describe: 14 bits per
+  /// motor turn is assumed (ODrive's common AS5047 / onboard encoders).
+  double position_resolution_rad() const noexcept override;
   const OdriveDriveCounters& counters() const noexcept { return counters_; }
   /// Last heartbeat as decoded (axis error mask, axis state, procedure result, trajectory done).
   const odrive::Heartbeat& last_heartbeat() const noexcept { return heartbeat_; }

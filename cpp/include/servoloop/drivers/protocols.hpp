@@ -1,0 +1,85 @@
+#pragma once
+// The drive protocols as one table, the way python-can lists its interfaces: each row says what
+// a protocol needs from a configuration (node id range, model, `[joints.<name>.drive]` keys),
+// how its drive is made, whether its bus carries a SYNC, and how its node is set up before it is
+// enabled. The daemon, the simulator and `servoloop check` read protocols from here only; a new
+// protocol is its own files plus one row in protocols.cpp. The enable, disable and re-enable
+// sequences are the Drive's own encode_enable() / encode_disable() (the loop re-sends
+// encode_enable after a controller restart or a bus reopen).
+#include <cstdint>
+#include <functional>
+#include <memory>
+#include <span>
+#include <string>
+#include <string_view>
+
+#include "servoloop/can/bus.hpp"
+#include "servoloop/core/describe.hpp"
+#include "servoloop/drivers/drive.hpp"
+
+namespace servoloop::drivers {
+
+/// `[joints.<name>.drive]`: how a drive's own units map to the joint. Each protocol reads the
+/// keys its row lists (ProtocolInfo::drive_keys); a key it does not read has no effect.
+struct DriveSettings {
+  double gear_ratio = 1.0;              ///< motor turns per joint turn
+  double increments_per_rev = 65536.0;  ///< position increments per motor turn (CiA 402 608Fh)
+  double rated_torque_nm = 1.0;         ///< motor rated torque (CiA 402 6076h) [N m]
+  std::uint32_t heartbeat_ms = 100;     ///< heartbeat the node is told to produce (CiA 1017h) [ms]
+};
+
+template <class V, class P>
+  requires described_as<P, DriveSettings>
+constexpr void describe(V&& v, P& p) {
+  v(Param{"gear_ratio", number_above(0, ""), "motor turns per joint turn"}, p.gear_ratio);
+  v(Param{"increments_per_rev", number_above(0, ""), "position increments per motor turn (CiA 402 608Fh)"},
+    p.increments_per_rev);
+  v(Param{"rated_torque", number_above(0, "[N m]"),
+          "motor rated torque (CiA 402 6076h); target and actual torque are per mille of it"},
+    p.rated_torque_nm);
+  v(Param{"heartbeat_ms", integer_in(0, 65535), "heartbeat period the node is told to produce (CiA 1017h); 0 = none"},
+    p.heartbeat_ms);
+}
+
+/// What a configured joint gives a protocol's make_drive.
+struct DriveSpec {
+  std::uint32_t node_id = 0;   ///< within the row's node id range
+  std::string_view model;      ///< as written; a protocol with models checks it
+  DriveSettings settings;
+};
+
+/// Frames read while a set-up hook waits for its own answers: other drives' feedback.
+using FrameSink = std::function<void(const can::Frame&)>;
+
+/// One drive protocol.
+struct ProtocolInfo {
+  std::string_view name;          ///< `joints.<name>.protocol` value, Drive::protocol()
+  std::string_view doc;           ///< one line for docs and `servoloop check`
+  std::uint32_t node_id_min = 0;  ///< lowest node id
+  std::uint32_t node_id_max = 0;  ///< highest node id
+  bool needs_model = false;       ///< `model` is required (it selects the codec's ranges)
+  /// Model names the codec knows; empty = any model is accepted (and ignored).
+  std::span<const std::string_view> (*models)() noexcept = nullptr;
+  std::span<const std::string_view> drive_keys;  ///< the DriveSettings keys it reads
+  bool needs_sync = false;        ///< its bus sends a SYNC after each cycle's commands
+  /// The drive of one joint (set-up time; ConfigError for an unknown model or bad settings).
+  std::unique_ptr<Drive> (*make_drive)(const DriveSpec& spec) = nullptr;
+  /// Configures the node over the bus before enable (CiA 402: SDO); nullptr = nothing to do.
+  void (*set_up)(can::Bus& bus, const Drive& drive, const FrameSink& others) = nullptr;
+
+  /// True when the row reads DriveSettings key `key`.
+  bool reads_drive_key(std::string_view key) const noexcept;
+  /// "1..127".
+  std::string node_id_range() const;
+};
+
+/// Every protocol, in documentation order.
+std::span<const ProtocolInfo> protocols() noexcept;
+
+/// The protocol called `name`, or nullptr.
+const ProtocolInfo* find_protocol(std::string_view name) noexcept;
+
+/// The protocols' names, in the order of protocols() (for choices and messages).
+std::span<const std::string_view> protocol_names() noexcept;
+
+}  // namespace servoloop::drivers

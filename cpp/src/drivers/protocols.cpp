@@ -1,0 +1,118 @@
+// The protocol table: one row per drive protocol, its make_drive and its node set-up.
+#include "servoloop/drivers/protocols.hpp"
+
+#include <algorithm>
+#include <array>
+
+#include "servoloop/core/error.hpp"
+#include "servoloop/drivers/canopen_sdo_client.hpp"
+#include "servoloop/drivers/cia402_drive.hpp"
+#include "servoloop/drivers/mit_codec.hpp"
+#include "servoloop/drivers/mit_drive.hpp"
+#include "servoloop/drivers/odrive_drive.hpp"
+
+namespace servoloop::drivers {
+namespace {
+
+// --- MIT mode: the model selects the codec's ranges; no drive keys, no set-up ----------------
+
+std::unique_ptr<Drive> make_mit(const DriveSpec& spec) {
+  const auto limits = mit::model_limits(spec.model);
+  if (!limits) throw ConfigError("unknown MIT-mode model '" + std::string(spec.model) + "'");
+  MitDriveParams p;
+  p.node_id = spec.node_id;
+  p.limits = *limits;
+  return std::make_unique<MitDrive>(p);
+}
+
+// --- ODrive CANSimple: torque control (Set_Input_Torque), the daemon computes the torque ------
+
+std::unique_ptr<Drive> make_odrive(const DriveSpec& spec) {
+  OdriveDriveParams p;
+  p.node_id = spec.node_id;
+  p.gear_ratio = spec.settings.gear_ratio;
+  p.mode = OdriveCommandMode::kTorque;
+  return std::make_unique<OdriveDrive>(p);
+}
+
+// --- CiA 402 over CANopen: cyclic synchronous torque, set up over SDO, RPDOs latched on SYNC ---
+
+std::unique_ptr<Drive> make_cia402(const DriveSpec& spec) {
+  Cia402DriveParams p;
+  p.node_id = static_cast<std::uint8_t>(spec.node_id);
+  p.mode = cia402::Mode::kCyclicSyncTorque;
+  p.scaling.increments_per_rev = spec.settings.increments_per_rev;
+  p.scaling.gear_ratio = spec.settings.gear_ratio;
+  p.scaling.rated_torque_nm = spec.settings.rated_torque_nm;
+  p.heartbeat_ms = static_cast<std::uint16_t>(spec.settings.heartbeat_ms);
+  return std::make_unique<Cia402Drive>(p);
+}
+
+void set_up_cia402(can::Bus& bus, const Drive& drive, const FrameSink& others) {
+  const auto& cia = static_cast<const Cia402Drive&>(drive);  // make_cia402 made it
+  canopen::SdoClient sdo(bus, cia.params().node_id, {.on_frame = others});
+  setup_cia402_node(bus, sdo, cia);
+}
+
+std::span<const std::string_view> no_models() noexcept { return {}; }
+
+constexpr std::array<std::string_view, 0> kNoDriveKeys{};
+constexpr std::array<std::string_view, 1> kOdriveDriveKeys{"gear_ratio"};
+constexpr std::array<std::string_view, 4> kCia402DriveKeys{"gear_ratio", "increments_per_rev", "rated_torque",
+                                                            "heartbeat_ms"};
+
+constexpr std::array kProtocols{
+    ProtocolInfo{.name = MitDrive::kProtocol,
+                 .doc = "MIT mode (Mini Cheetah, CubeMars AK): position, velocity, gains and torque in one frame",
+                 .node_id_min = 1,
+                 .node_id_max = 127,
+                 .needs_model = true,
+                 .models = mit::known_models,
+                 .drive_keys = kNoDriveKeys,
+                 .make_drive = make_mit},
+    ProtocolInfo{.name = OdriveDrive::kProtocol,
+                 .doc = "ODrive CANSimple 0.6, torque control",
+                 .node_id_min = 0,
+                 .node_id_max = 62,  // 63 is the broadcast id
+                 .models = no_models,
+                 .drive_keys = kOdriveDriveKeys,
+                 .make_drive = make_odrive},
+    ProtocolInfo{.name = Cia402Drive::kProtocol,
+                 .doc = "CiA 402 over CANopen, cyclic synchronous torque (mode 10), RPDO then SYNC",
+                 .node_id_min = 1,
+                 .node_id_max = 127,
+                 .models = no_models,
+                 .drive_keys = kCia402DriveKeys,
+                 .needs_sync = true,
+                 .make_drive = make_cia402,
+                 .set_up = set_up_cia402},
+};
+
+constexpr std::array<std::string_view, kProtocols.size()> kNames = [] {
+  std::array<std::string_view, kProtocols.size()> names{};
+  for (std::size_t i = 0; i < kProtocols.size(); ++i) names[i] = kProtocols[i].name;
+  return names;
+}();
+
+}  // namespace
+
+bool ProtocolInfo::reads_drive_key(std::string_view key) const noexcept {
+  return std::find(drive_keys.begin(), drive_keys.end(), key) != drive_keys.end();
+}
+
+std::string ProtocolInfo::node_id_range() const {
+  return std::to_string(node_id_min) + ".." + std::to_string(node_id_max);
+}
+
+std::span<const ProtocolInfo> protocols() noexcept { return kProtocols; }
+
+const ProtocolInfo* find_protocol(std::string_view name) noexcept {
+  for (const ProtocolInfo& p : kProtocols) {
+    if (p.name == name) return &p;
+  }
+  return nullptr;
+}
+
+std::span<const std::string_view> protocol_names() noexcept { return kNames; }
+
+}  // namespace servoloop::drivers
