@@ -24,16 +24,21 @@ TEST(Seqlock, StoreThenLoadAndVersion) {
 TEST(Seqlock, ReadersNeverSeeTornValues) {
   servoloop::Seqlock<Pair> box(Pair{0, ~0ULL, {}});
   std::atomic<bool> done{false};
+  std::atomic<bool> reading{false};
+  // The writer starts once the reader is reading: on a loaded machine it could otherwise finish
+  // before the reader's first load, and the test would check nothing (it failed so, once).
   std::thread writer([&] {
+    while (!reading) std::this_thread::yield();
     for (std::uint64_t i = 1; i < 100000; ++i) box.store({i, ~i, {}});
     done = true;
   });
   std::uint64_t reads = 0;
-  while (!done) {
+  do {
     const Pair p = box.load();
     ASSERT_EQ(p.b, ~p.a);
     ++reads;
-  }
+    reading = true;
+  } while (!done);
   writer.join();
   EXPECT_GT(reads, 0u);
   EXPECT_EQ(box.load().a, 99999u);

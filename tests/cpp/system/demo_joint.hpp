@@ -27,7 +27,7 @@ inline control::PidControllerOptions demo_pid_options(control::AntiWindup anti_w
   j.derivative = control::DerivativeMode::kMeasured;
   j.anti_windup = anti_windup;
   j.torque_limit_nm = kDemoTorqueLimitNm;
-  return {1e-3, {j}, 3};
+  return {1e-3, {j}};  // derivative_window: the default 3
 }
 
 /// Drive side: the simulated AK80-6 on node 1 with a 0.01 kg m^2 load and 0.05 N m s/rad of
