@@ -29,3 +29,10 @@ foreach(area_dir ${SERVOLOOP_TEST_AREAS})
     endif()
   endif()
 endforeach()
+
+# The daemon's tests read TOML tables with the validator's own reader (header-only toml++, as
+# the daemon library compiles it).
+if(TARGET test_daemon)
+  target_include_directories(test_daemon SYSTEM PRIVATE ${SERVOLOOP_TOML_INCLUDE})
+  target_compile_definitions(test_daemon PRIVATE TOML_HEADER_ONLY=1)
+endif()

@@ -79,36 +79,53 @@ std::string code(std::string_view text) {
 
 }  // namespace
 
+namespace detail {
+
+std::vector<ConfigKeyInfo> table_keys(const TableSpec& table, const Json& defaults) {
+  std::vector<ConfigKeyInfo> out;
+  for (const KeySpec& key : table.keys) {
+    std::string path = table.path.empty() ? std::string(key.name) : std::string(table.path) + "." + std::string(key.name);
+    std::string default_value = default_of(key, defaults, path);
+    out.push_back({std::move(path), describe(key.rule), std::move(default_value), std::string(key.doc)});
+  }
+  return out;
+}
+
+std::string reference_table(const TableSpec& table, const Json& defaults) {
+  const std::vector<ConfigKeyInfo> keys = table_keys(table, defaults);
+  std::string out = table.path.empty() ? "### Top level\n\n" : "### `[" + std::string(table.path) + "]`\n\n";
+  out += cell(table.doc) + "\n\n| key | accepted | default | meaning |\n|---|---|---|---|\n";
+  for (std::size_t i = 0; i < table.keys.size(); ++i) {
+    const ConfigKeyInfo& k = keys[i];
+    const bool literal = !table.keys[i].required && table.keys[i].default_text.empty();
+    out += "| " + code(k.path) + " | " + cell(k.accepted) + " | " +
+           (literal ? code(k.default_value) : cell(k.default_value)) + " | " + cell(k.doc) + " |\n";
+  }
+  return out + "\n";
+}
+
+}  // namespace detail
+
+namespace {
+
+Json minimal_defaults() { return Json::parse(to_json(parse_config(minimal_config(), "<defaults>"))); }
+
+}  // namespace
+
 std::vector<ConfigKeyInfo> config_schema() {
-  const Json defaults = Json::parse(to_json(parse_config(minimal_config(), "<defaults>")));
+  const Json defaults = minimal_defaults();
   std::vector<ConfigKeyInfo> out;
   for (const detail::TableSpec& table : detail::schema_tables()) {
-    for (const detail::KeySpec& key : table.keys) {
-      std::string path = table.path.empty() ? std::string(key.name)
-                                            : std::string(table.path) + "." + std::string(key.name);
-      std::string default_value = default_of(key, defaults, path);
-      out.push_back({std::move(path), detail::describe(key.rule), std::move(default_value),
-                     std::string(key.doc)});
-    }
+    std::vector<ConfigKeyInfo> keys = detail::table_keys(table, defaults);
+    out.insert(out.end(), std::make_move_iterator(keys.begin()), std::make_move_iterator(keys.end()));
   }
   return out;
 }
 
 std::string config_reference_markdown() {
-  const std::vector<ConfigKeyInfo> keys = config_schema();
+  const Json defaults = minimal_defaults();
   std::string out;
-  std::size_t next = 0;
-  for (const detail::TableSpec& table : detail::schema_tables()) {
-    out += table.path.empty() ? "### Top level\n\n" : "### `[" + std::string(table.path) + "]`\n\n";
-    out += cell(table.doc) + "\n\n| key | accepted | default | meaning |\n|---|---|---|---|\n";
-    for (std::size_t i = 0; i < table.keys.size(); ++i, ++next) {
-      const ConfigKeyInfo& k = keys[next];
-      const bool literal = !table.keys[i].required && table.keys[i].default_text.empty();
-      out += "| " + code(k.path) + " | " + cell(k.accepted) + " | " +
-             (literal ? code(k.default_value) : cell(k.default_value)) + " | " + cell(k.doc) + " |\n";
-    }
-    out += "\n";
-  }
+  for (const detail::TableSpec& table : detail::schema_tables()) out += detail::reference_table(table, defaults);
   return out;
 }
 

@@ -70,4 +70,10 @@ void write_described(const T& params, nlohmann::ordered_json& out) {
   describe(JsonVisitor{out}, params);
 }
 
+/// The key reference of one table (its rows of docs/config.md): what each key accepts, from its
+/// rule, and its default, from `defaults` (a document whose `table.path` holds the defaults).
+std::vector<ConfigKeyInfo> table_keys(const TableSpec& table, const nlohmann::ordered_json& defaults);
+/// table_keys() as the Markdown section docs/config.md shows.
+std::string reference_table(const TableSpec& table, const nlohmann::ordered_json& defaults);
+
 }  // namespace servoloop::daemon::detail
