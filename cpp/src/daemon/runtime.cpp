@@ -44,8 +44,11 @@ void pin_to_cpu(pthread_attr_t& attr, int cpu) {
 
 }  // namespace
 
-Runtime::Runtime(Config config) : config_(std::move(config)) {
-  for (const auto& b : config_.buses) buses_.push_back(make_bus(b));
+Runtime::Runtime(Config config, BusFactory open_bus) : config_(std::move(config)) {
+  for (const auto& b : config_.buses) {
+    buses_.push_back(open_bus ? open_bus(b) : make_bus(b));
+    if (!buses_.back()) throw CanError("bus '" + b.name + "': the bus factory returned no bus");
+  }
   std::vector<rt::LoopJoint> joints;
   std::vector<rt::ControllerGroup> groups;
   for (std::size_t i = 0; i < config_.joints.size(); ++i) {

@@ -4,6 +4,7 @@
 // safely. All allocation happens here, before the loop starts.
 #include <atomic>
 #include <chrono>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <pthread.h>
@@ -28,9 +29,17 @@ struct RealtimeReport {
   std::vector<std::string> notes;  ///< why something was not granted
 };
 
+/// Opens the bus one [buses.<name>] table describes (called once per bus, in file order, by the
+/// Runtime constructor). The loop only ever sees the can::Bus interface, so what a factory
+/// returns changes nothing on the real-time path; tests return in-process buses (VirtualBus)
+/// whose wait_readable() lets simulated drives answer on the waiting thread, which is all
+/// enable() needs (tests/cpp/daemon/sim_rig.hpp). Runtime itself never steps a simulator.
+using BusFactory = std::function<std::unique_ptr<can::Bus>(const BusConfig&)>;
+
 class Runtime {
  public:
-  explicit Runtime(Config config);
+  /// open_bus empty (the default): SocketCAN on BusConfig::interface, as servoloopd runs.
+  explicit Runtime(Config config, BusFactory open_bus = {});
   ~Runtime();
   Runtime(const Runtime&) = delete;
   Runtime& operator=(const Runtime&) = delete;
