@@ -24,17 +24,19 @@ TEST(Seqlock, StoreThenLoadAndVersion) {
 TEST(Seqlock, ReadersNeverSeeTornValues) {
   servoloop::Seqlock<Pair> box(Pair{0, ~0ULL, {}});
   std::atomic<bool> done{false};
+  std::atomic<bool> reading{false};
   std::thread writer([&] {
+    // Start once the reader is in its loop: on a loaded machine the writer could otherwise be
+    // done before the reader ever ran, and nothing would have been read concurrently.
+    while (!reading) std::this_thread::yield();
     for (std::uint64_t i = 1; i < 100000; ++i) box.store({i, ~i, {}});
     done = true;
   });
-  std::uint64_t reads = 0;
   while (!done) {
     const Pair p = box.load();
     ASSERT_EQ(p.b, ~p.a);
-    ++reads;
+    reading = true;
   }
   writer.join();
-  EXPECT_GT(reads, 0u);
   EXPECT_EQ(box.load().a, 99999u);
 }
