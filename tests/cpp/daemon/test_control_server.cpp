@@ -1,0 +1,388 @@
+// ControlServer: every request of the control socket (status, set, reset, stop, and the bad
+// ones) answered by a daemon whose loop runs in lockstep on simulated drives (sim_rig.hpp), plus
+// one round trip over the Unix socket itself and the telemetry the loop publishes.
+#include <gtest/gtest.h>
+#include <sys/socket.h>
+#include <sys/time.h>
+#include <sys/un.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "servoloop/daemon/control_server.hpp"
+#include "servoloop/daemon/telemetry_writer.hpp"
+#include "sim_rig.hpp"
+
+namespace {
+
+using namespace servoloop;
+using nlohmann::json;
+using test::LockstepDaemon;
+namespace fs = std::filesystem;
+
+// shoulder and elbow (MIT nodes 1 and 2) on can0, cia5 (CiA 402 node 5) on can1.
+std::string config_text() {
+  std::string t = R"(
+[loop]
+rate_hz = 1000
+priority = 0
+lock_memory = false
+watchdog_cycles = 20
+[telemetry]
+decimation = 2
+[buses.can0]
+interface = "vcan0"
+[buses.can1]
+interface = "vcan1"
+)";
+  for (const auto& [name, bus, protocol, node] :
+       {std::tuple{"shoulder", "can0", "mit", 1}, std::tuple{"elbow", "can0", "mit", 2}, std::tuple{"cia5", "can1", "cia402", 5}}) {
+    t += std::string("[joints.") + name + "]\nbus = \"" + bus + "\"\nprotocol = \"" + protocol + "\"\nnode_id = " +
+         std::to_string(node) + "\n" + (std::string(protocol) == "mit" ? "model = \"AK80-6\"\n" : "") +
+         "position_limits = [-3.0, 3.0]\nvelocity_limit = 20.0\ntorque_limit = 3.0\n[joints." + name +
+         ".controller]\ntype = \"pid\"\nkp = 25.0\nkd = 1.2\n";
+  }
+  return t;
+}
+
+const std::vector<std::string> kSpecs = {
+    "protocol=mit,bus=vcan0,id=1,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05,position=0.1",
+    "protocol=mit,bus=vcan0,id=2,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05,position=-0.2",
+    "protocol=cia402,bus=vcan1,id=5,load_inertia=0.01,viscous=0.05,coulomb=0.05,position=0.3",
+};
+
+fs::path unique_socket_path() {
+  static std::atomic<int> n{0};
+  return fs::temp_directory_path() / ("servoloop-test-" + std::to_string(::getpid()) + "-" + std::to_string(n++) + ".sock");
+}
+
+// A daemon with its control server, enabled and run for a few cycles.
+struct ServedDaemon {
+  LockstepDaemon d{config_text(), kSpecs};
+  daemon::ControlServer server{d.runtime, {unique_socket_path()}};
+
+  explicit ServedDaemon(bool enable = true) {
+    if (!enable) return;
+    d.runtime.enable(std::chrono::milliseconds(5000));
+    d.tick(100);
+  }
+  json ask(const std::string& line) { return json::parse(server.handle_request(line)); }
+  json status() { return ask(R"({"cmd":"status"})"); }
+};
+
+void expect_error(const json& reply, const std::string& message) {
+  EXPECT_EQ(reply.at("ok"), false) << reply.dump();
+  EXPECT_EQ(reply.at("error"), message) << reply.dump();
+}
+
+void expect_same_setpoint(const servoloop::Setpoint& a, const servoloop::Setpoint& b) {
+  EXPECT_EQ(a.position_rad, b.position_rad);
+  EXPECT_EQ(a.velocity_rad_s, b.velocity_rad_s);
+  EXPECT_EQ(a.acceleration_rad_s2, b.acceleration_rad_s2);
+  EXPECT_EQ(a.torque_ff_nm, b.torque_ff_nm);
+}
+
+// --- status -----------------------------------------------------------------------------------
+
+TEST(ControlServer, StatusBeforeTheFirstCycleIsStartingWithEveryJointNamed) {
+  ServedDaemon s(/*enable=*/false);
+  const json st = s.status();
+  EXPECT_EQ(st.at("ok"), true);
+  EXPECT_EQ(st.at("state"), "starting");
+  EXPECT_EQ(st.at("cycle"), 0);
+  EXPECT_EQ(st.at("fault"), nullptr);
+  ASSERT_EQ(st.at("joints").size(), 3u);
+  EXPECT_EQ(st["joints"][0]["name"], "shoulder");
+  EXPECT_EQ(st["joints"][1]["name"], "elbow");
+  EXPECT_EQ(st["joints"][2]["name"], "cia5");
+}
+
+TEST(ControlServer, StatusReportsTheRunningLoopItsJointsBusesAndCounters) {
+  ServedDaemon s;
+  const rt::LoopStatus ls = s.d.status();
+  const json st = s.status();
+  EXPECT_EQ(st.at("ok"), true);
+  EXPECT_EQ(st.at("state"), "running");
+  EXPECT_EQ(st.at("cycle"), 99) << "cycles 0..99";
+  EXPECT_EQ(st.at("rate_hz"), 1000.0);
+  EXPECT_EQ(st.at("fault"), nullptr);
+  const double held[] = {0.1, -0.2, 0.3};
+  ASSERT_EQ(st.at("joints").size(), 3u);
+  for (std::size_t i = 0; i < 3; ++i) {
+    const json& j = st["joints"][i];
+    SCOPED_TRACE(j.dump());
+    EXPECT_NEAR(j.at("setpoint").get<double>(), held[i], 1e-3) << "held where it was at enable";
+    EXPECT_EQ(j.at("position").get<double>(), ls.last.joints[i].position_rad);
+    EXPECT_NEAR(j.at("position").get<double>(), held[i], 5e-3);
+    EXPECT_EQ(j.at("command").get<double>(), ls.last.joints[i].command_nm);
+    EXPECT_EQ(j.at("feedback_age_cycles"), 0);
+  }
+  EXPECT_NEAR(st["joints"][1]["position"].get<double>(), s.d.rig.drive("can0", 2).position_rad(), 1e-3);
+  ASSERT_EQ(st.at("buses").size(), 2u);
+  EXPECT_EQ(st["buses"][0]["name"], "can0");
+  EXPECT_EQ(st["buses"][1]["name"], "can1");
+  EXPECT_EQ(st["buses"][0]["state"], "ok");
+  EXPECT_EQ(st["buses"][0]["sync_frames"], 0);
+  EXPECT_EQ(st["buses"][1]["sync_frames"], 100) << "one SYNC per cycle on the CiA 402 bus";
+  EXPECT_EQ(st["buses"][0]["rx_overflow"], 0);
+  EXPECT_EQ(st["buses"][0]["reopen_attempts"], 0);
+  const json& c = st.at("counters");
+  EXPECT_EQ(c.at("rx_frames"), ls.rx_frames);
+  EXPECT_GE(c.at("rx_frames").get<std::uint64_t>(), 300u) << "a reply per joint and cycle";
+  EXPECT_EQ(c.at("tx_frames"), ls.tx_frames);
+  EXPECT_EQ(c.at("tx_failed"), 0);
+  EXPECT_EQ(c.at("rx_malformed"), 0);
+  EXPECT_EQ(st.at("timing").at("overruns"), 0);
+  EXPECT_EQ(st.at("realtime").at("sched_fifo"), false) << "no control thread was started";
+  EXPECT_TRUE(st.at("realtime").at("notes").empty());
+  s.d.tick(50);
+  EXPECT_EQ(s.status().at("cycle"), 149);
+}
+
+// --- set ------------------------------------------------------------------------------------
+
+TEST(ControlServer, SetWithAPositionOnlyStoresZeroVelocityAndTorqueAndTheJointGetsThere) {
+  ServedDaemon s;
+  EXPECT_EQ(s.ask(R"({"cmd":"set","joint":"elbow","position":0.5})"), json({{"ok", true}}));
+  expect_same_setpoint(s.d.setpoint(1), {0.5, 0.0, 0.0, 0.0});
+  s.d.tick(2500);
+  const json st = s.status();
+  EXPECT_EQ(st.at("fault"), nullptr);
+  EXPECT_EQ(st["joints"][1]["setpoint"], 0.5);
+  EXPECT_NEAR(st["joints"][1]["position"].get<double>(), 0.5, 0.01);
+  EXPECT_NEAR(s.d.rig.drive("can0", 2).position_rad(), 0.5, 0.01);
+  EXPECT_NEAR(st["joints"][0]["position"].get<double>(), 0.1, 0.01) << "the other joints hold";
+}
+
+TEST(ControlServer, SetWithVelocityAndTorqueFeedforwardStoresThem) {
+  ServedDaemon s;
+  EXPECT_EQ(s.ask(R"({"cmd":"set","joint":"cia5","position":1,"velocity":0.5,"torque_ff":-0.25})").at("ok"), true);
+  expect_same_setpoint(s.d.setpoint(2), {1.0, 0.5, 0.0, -0.25});
+  EXPECT_EQ(s.ask(R"({"cmd":"set","joint":"shoulder","position":-0.5,"torque_ff":0.125})").at("ok"), true);
+  expect_same_setpoint(s.d.setpoint(0), {-0.5, 0.0, 0.0, 0.125});
+  EXPECT_EQ(s.ask(R"({"cmd":"set","joint":"shoulder","position":-0.5,"velocity":-2})").at("ok"), true);
+  expect_same_setpoint(s.d.setpoint(0), {-0.5, -2.0, 0.0, 0.0});
+}
+
+TEST(ControlServer, SetToAnUnknownJointNamesTheJointsThereAre) {
+  ServedDaemon s;
+  const servoloop::Setpoint before = s.d.setpoint(0);
+  expect_error(s.ask(R"({"cmd":"set","joint":"knee","position":0.1})"),
+               "unknown joint 'knee' (joints: shoulder, elbow, cia5)");
+  expect_error(s.ask(R"({"cmd":"set","joint":"Shoulder","position":0.1})"),
+               "unknown joint 'Shoulder' (joints: shoulder, elbow, cia5)");
+  expect_same_setpoint(s.d.setpoint(0), before);
+}
+
+TEST(ControlServer, SetRejectsNonFiniteAndOutOfLimitValuesAndKeepsTheSetpoint) {
+  ServedDaemon s;
+  const servoloop::Setpoint before = s.d.setpoint(1);
+  // JSON has no NaN or infinity: such requests do not parse.
+  const std::string not_json = "request is not valid JSON (expected one object per line, e.g. {\"cmd\":\"status\"})";
+  expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":NaN})"), not_json);
+  expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":Infinity})"), not_json);
+  expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":0.1,"velocity":1e999})"), not_json);
+  expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":3.5})"),
+               "position 3.500000 rad is outside the limits of joint 'elbow' [-3.000000, 3.000000]");
+  expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":-3.25})"),
+               "position -3.250000 rad is outside the limits of joint 'elbow' [-3.000000, 3.000000]");
+  expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":0.1,"velocity":-20.5})"),
+               "velocity above the joint's velocity_limit");
+  expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":0.1,"torque_ff":3.01})"),
+               "torque_ff above the joint's torque_limit");
+  expect_same_setpoint(s.d.setpoint(1), before);
+  s.d.tick(200);
+  EXPECT_NEAR(s.d.rig.drive("can0", 2).position_rad(), -0.2, 5e-3) << "still holding";
+}
+
+TEST(ControlServer, SetWithMissingOrMistypedFieldsSaysWhatItNeeds) {
+  ServedDaemon s;
+  const servoloop::Setpoint before = s.d.setpoint(0);
+  expect_error(s.ask(R"({"cmd":"set","position":0.1})"), "'set' needs \"joint\": NAME");
+  expect_error(s.ask(R"({"cmd":"set","joint":0,"position":0.1})"), "'set' needs \"joint\": NAME");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder"})"), "'set' needs \"position\": RAD");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":"0.1"})"), "'position' must be a number");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"velocity":"fast"})"),
+               "'velocity' must be a number");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"torque_ff":null})"),
+               "'torque_ff' must be a number");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":[0.1]})"), "'position' must be a number");
+  expect_same_setpoint(s.d.setpoint(0), before);
+}
+
+// --- reset ----------------------------------------------------------------------------------
+
+TEST(ControlServer, ResetClearsAFeedbackTimeoutOnlyOnceTheDriveAnswersAgain) {
+  ServedDaemon s;
+  s.d.rig.bus("can1").set_silent(true);  // the CiA 402 drive stops answering
+  s.d.tick(25);                           // > watchdog_cycles (20)
+  json st = s.status();
+  ASSERT_NE(st.at("fault"), nullptr) << st.dump();
+  EXPECT_EQ(st.at("state"), "fault");
+  EXPECT_EQ(st["fault"]["reason"], "feedback_timeout");
+  EXPECT_EQ(st["fault"]["joint"], "cia5");
+  EXPECT_EQ(st["fault"]["bus"], nullptr);
+  EXPECT_EQ(st["fault"]["value"], 20.0);
+  EXPECT_EQ(st["joints"][2]["command"], 0.0) << "zero torque while faulted";
+  // Still silent: the reset is accepted as a request, and the fault stays.
+  const json reply = s.ask(R"({"cmd":"reset"})");
+  EXPECT_EQ(reply, json({{"ok", true}, {"note", "reset requested; check status for the outcome"}}));
+  s.d.tick(5);
+  EXPECT_EQ(s.status()["fault"]["reason"], "feedback_timeout");
+  // Answering again, the next reset clears it.
+  s.d.rig.bus("can1").set_silent(false);
+  s.d.tick(5);
+  EXPECT_EQ(s.status().at("state"), "fault") << "a fault never clears by itself";
+  EXPECT_EQ(s.ask(R"({"cmd":"reset"})").at("ok"), true);
+  s.d.tick(5);
+  st = s.status();
+  EXPECT_EQ(st.at("fault"), nullptr) << st.dump();
+  EXPECT_EQ(st.at("state"), "running");
+  EXPECT_EQ(s.ask(R"({"cmd":"set","joint":"cia5","position":0.6})").at("ok"), true);
+  s.d.tick(2500);
+  EXPECT_NEAR(s.d.rig.drive("can1", 5).position_rad(), 0.6, 0.01) << "controlled again";
+}
+
+// --- stop -----------------------------------------------------------------------------------
+
+TEST(ControlServer, StopRequestsShutdownAndEndsServingButLeavesTheDrivesToTheRuntime) {
+  ServedDaemon s;
+  EXPECT_FALSE(s.server.stop_requested());
+  s.d.rig.clear_sent();
+  EXPECT_EQ(s.ask(R"({"cmd":"stop"})"), json({{"ok", true}}));
+  EXPECT_TRUE(s.server.stop_requested());
+  EXPECT_TRUE(s.d.rig.bus("can0").sent().empty()) << "the daemon, not the server, runs the stop sequence";
+  const std::atomic<bool> never{false};
+  const auto t0 = std::chrono::steady_clock::now();
+  s.server.serve(never);  // returns at once: a stop was requested
+  EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
+  s.d.tick(10);
+  EXPECT_EQ(s.status().at("state"), "running");
+}
+
+// --- malformed requests ---------------------------------------------------------------------
+
+TEST(ControlServer, MalformedJsonAndNonObjectRequestsAreErrors) {
+  ServedDaemon s;
+  const std::string not_json = "request is not valid JSON (expected one object per line, e.g. {\"cmd\":\"status\"})";
+  const std::string not_object = "request must be a JSON object, e.g. {\"cmd\":\"status\"}";
+  for (const char* line : {"", "{", "status", "{\"cmd\":\"status\"", "{'cmd':'status'}", "{\"cmd\":\"status\"}}"}) {
+    SCOPED_TRACE(line);
+    expect_error(s.ask(line), not_json);
+  }
+  for (const char* line : {"[1, 2]", "42", "\"status\"", "null", "[{\"cmd\":\"status\"}]"}) {
+    SCOPED_TRACE(line);
+    expect_error(s.ask(line), not_object);
+  }
+}
+
+TEST(ControlServer, MissingOrUnknownCmdIsAnErrorListingTheAcceptedOnes) {
+  ServedDaemon s;
+  const std::string missing = "missing \"cmd\" (accepted: status, set, reset, stop)";
+  expect_error(s.ask("{}"), missing);
+  expect_error(s.ask(R"({"command":"status"})"), missing);
+  expect_error(s.ask(R"({"cmd":1})"), missing);
+  expect_error(s.ask(R"({"cmd":null})"), missing);
+  expect_error(s.ask(R"({"cmd":"fly"})"), "unknown cmd 'fly' (accepted: status, set, reset, stop)");
+  expect_error(s.ask(R"({"cmd":"STATUS"})"), "unknown cmd 'STATUS' (accepted: status, set, reset, stop)");
+  EXPECT_FALSE(s.server.stop_requested());
+}
+
+// --- the socket and telemetry ---------------------------------------------------------------
+
+// Reads one '\n'-terminated line (without it), waiting at most the socket's receive timeout.
+std::string read_line(int fd, std::string& buffer) {
+  char chunk[4096];
+  std::size_t pos;
+  while ((pos = buffer.find('\n')) == std::string::npos) {
+    const ssize_t n = ::read(fd, chunk, sizeof(chunk));
+    if (n <= 0) return "<read failed: " + std::string(n == 0 ? "closed" : std::strerror(errno)) + ">";
+    buffer.append(chunk, static_cast<std::size_t>(n));
+  }
+  std::string line = buffer.substr(0, pos);
+  buffer.erase(0, pos + 1);
+  return line;
+}
+
+TEST(ControlServer, ServesNewlineDelimitedRequestsOverItsUnixSocketUntilAStop) {
+  const fs::path path = unique_socket_path();
+  LockstepDaemon d(config_text(), kSpecs);
+  d.runtime.enable(std::chrono::milliseconds(5000));
+  d.tick(10);
+  std::atomic<int> ticks{0};
+  daemon::ControlServer server(d.runtime, {path, 0600});
+  EXPECT_EQ(fs::status(path).permissions() & fs::perms::all, fs::perms::owner_read | fs::perms::owner_write);
+  server.on_tick([&] { ++ticks; });
+  const std::atomic<bool> never{false};
+  std::thread serving([&] { server.serve(never); });  // the test thread leaves the daemon alone meanwhile
+
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  ASSERT_GE(fd, 0);
+  timeval tv{10, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
+  ASSERT_EQ(::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)), 0) << std::strerror(errno);
+  // Two requests in one write, the third split across writes.
+  const std::string first = "{\"cmd\":\"status\"}\n{\"cmd\":\"set\",\"joint\":\"elbow\",\"position\":0.4}\n{\"cmd\":";
+  ASSERT_EQ(::write(fd, first.data(), first.size()), static_cast<ssize_t>(first.size()));
+  std::string buffer;
+  const json status = json::parse(read_line(fd, buffer));
+  EXPECT_EQ(status.at("state"), "running");
+  EXPECT_EQ(status.at("cycle"), 9);
+  EXPECT_EQ(read_line(fd, buffer), R"({"ok":true})");
+  const std::string rest = "\"stop\"}\n";
+  ASSERT_EQ(::write(fd, rest.data(), rest.size()), static_cast<ssize_t>(rest.size()));
+  EXPECT_EQ(read_line(fd, buffer), R"({"ok":true})");
+  serving.join();  // the stop ended serve()
+  ::close(fd);
+  EXPECT_TRUE(server.stop_requested());
+  EXPECT_GE(ticks.load(), 1);
+  expect_same_setpoint(d.setpoint(1), {0.4, 0.0, 0.0, 0.0});
+}
+
+TEST(ControlServer, TelemetryOfTheLoopMatchesTheStatusAndGoesToCsvDecimated) {
+  ServedDaemon s;  // 100 cycles, [telemetry] decimation = 2
+  const fs::path csv = fs::temp_directory_path() / ("servoloop-test-" + std::to_string(::getpid()) + ".csv");
+  {
+    daemon::TelemetryWriter writer(csv, {"shoulder", "elbow", "cia5"});
+    EXPECT_EQ(writer.drain(s.d.runtime.loop().telemetry()), 50u) << "cycles 0, 2, .., 98";
+    ASSERT_EQ(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.7})").at("ok"), true);
+    s.d.tick(11);
+    rt::TelemetryRecord last;
+    std::size_t n = 0;
+    while (s.d.runtime.loop().telemetry().pop(last)) ++n;
+    EXPECT_EQ(n, 6u) << "cycles 100, 102, .., 110";
+    const json st = s.status();
+    EXPECT_EQ(last.cycle, 110u);
+    EXPECT_EQ(st.at("cycle"), 110);
+    EXPECT_EQ(last.state, rt::LoopState::kRunning);
+    EXPECT_EQ(last.joint_count, 3u);
+    EXPECT_EQ(last.joints[0].setpoint_rad, 0.7);
+    EXPECT_EQ(last.joints[0].position_rad, st["joints"][0]["position"].get<double>());
+    EXPECT_EQ(last.joints[0].command_nm, st["joints"][0]["command"].get<double>());
+    EXPECT_GT(last.joints[0].command_nm, 1.0) << "kp 25 towards a setpoint 0.6 rad away, clamped at 3";
+    writer.flush();
+  }
+  std::ifstream in(csv);
+  std::string header, line;
+  std::getline(in, header);
+  EXPECT_EQ(header.rfind("t_s,cycle,wake_latency_us,compute_us,state,fault,shoulder.setpoint,", 0), 0u) << header;
+  EXPECT_NE(header.find(",cia5.feedback_age"), std::string::npos);
+  std::size_t rows = 0;
+  while (std::getline(in, line)) ++rows;
+  EXPECT_EQ(rows, 50u);
+  fs::remove(csv);
+}
+
+}  // namespace
