@@ -233,3 +233,36 @@ def test_the_snippet_in_docs_config_md_is_part_of_the_example():
         return whole == part
 
     assert contains(tomllib.loads(EXAMPLE.read_text()), tomllib.loads(snippet))
+
+
+def public_attributes(obj) -> set[str]:
+    return {n for n in dir(obj) if not n.startswith("_") and not callable(getattr(obj, n))}
+
+
+def test_described_classes_have_exactly_the_schema_keys_as_attributes(config, doc):
+    # Each of these classes is bound from its struct's describe() (bindings/bind_daemon.cpp):
+    # its attributes are the table's keys, no more, no fewer, with to_dict()'s values.
+    keys: dict[str, list[str]] = {}
+    for k in _core.config_schema():
+        table, _, key = k["path"].rpartition(".")
+        keys.setdefault(table, []).append(key)
+    shoulder, wrist = joint(config, "shoulder"), joint(config, "wrist")
+    cases = [
+        (config.loop, "loop", doc["loop"], set()),
+        (config.telemetry, "telemetry", doc["telemetry"], set()),
+        (config.buses[0], "buses.<name>", doc["buses"]["can0"], {"name"}),
+        (wrist.controller.pid, "joints.<name>.controller", doc["joints"]["wrist"]["controller"], set()),
+        (wrist.drive, "joints.<name>.drive", doc["joints"]["wrist"]["drive"], set()),
+        (wrist.observer, "joints.<name>.observer", doc["joints"]["wrist"]["observer"], set()),
+        (shoulder.trajectory, "joints.<name>.trajectory", doc["joints"]["shoulder"]["trajectory"], set()),
+    ]
+    for obj, table, want, extra in cases:
+        schema = set(keys[table]) - {"type"} if table.endswith("controller") else set(keys[table])
+        assert public_attributes(obj) - extra == schema, table
+        for key in schema:
+            value = getattr(obj, key)
+            expected = want[key]
+            if expected is None:  # JSON has no inf; an unset path is None in both
+                assert value is None or value == math.inf, (table, key)
+            else:
+                assert value == expected, (table, key)

@@ -18,7 +18,7 @@ std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint) {
   try {
     return joint.protocol->make_drive({joint.node_id, joint.model, joint.drive});
   } catch (const ConfigError& e) {
-    throw ConfigError("joints." + joint.name + ": " + e.what());
+    throw ConfigError("joints." + joint.name + "." + e.what());
   }
 }
 

@@ -18,7 +18,7 @@ namespace {
 
 std::unique_ptr<Drive> make_mit(const DriveSpec& spec) {
   const auto limits = mit::model_limits(spec.model);
-  if (!limits) throw ConfigError("unknown MIT-mode model '" + std::string(spec.model) + "'");
+  if (!limits) throw ConfigError("model: unknown MIT-mode model '" + std::string(spec.model) + "'");
   MitDriveParams p;
   p.node_id = spec.node_id;
   p.limits = *limits;

@@ -1,5 +1,5 @@
 // The daemon's estimators (cpp/src/daemon/estimators.hpp), from config text: each protocol's
-// position resolution, which estimator [joints.<name>.observer] builds with which gains, and the
+// position resolution (Drive::position_resolution_rad), which estimator [joints.<name>.observer] builds with which gains, and the
 // Kalman estimator converging on a quantized encoder.
 #include <gtest/gtest.h>
 
@@ -9,6 +9,8 @@
 
 #include "alloc_counter.hpp"
 #include "daemon/estimators.hpp"
+#include "daemon/factories.hpp"
+#include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/lti/observers.hpp"
@@ -28,6 +30,13 @@ Config one_joint(const std::string& protocol, const std::string& joint_keys, con
 
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
 
+// The estimators take the measurement's quantization from the joint's drive.
+double position_resolution(const JointConfig& joint) { return make_drive(joint)->position_resolution_rad(); }
+
+std::unique_ptr<rt::JointEstimator> make_estimator(const JointConfig& joint, double rate_hz) {
+  return daemon::make_estimator(joint, *make_drive(joint), rate_hz);
+}
+
 // --- position_resolution ----------------------------------------------------------------------
 
 TEST(Estimators, MitPositionResolutionIsItsModelsRangeOver16Bits) {
@@ -39,8 +48,8 @@ TEST(Estimators, MitPositionResolutionIsItsModelsRangeOver16Bits) {
                      (lim->p_max - lim->p_min) / 65535.0);
   }
   EXPECT_DOUBLE_EQ(position_resolution(one_joint("mit", "model = \"AK80-6\"\n").joints[0]), 25.0 / 65535.0);
-  // A model the codec does not know (the parser lets it through): a small default, not a crash.
-  EXPECT_EQ(position_resolution(one_joint("mit", "model = \"AK99-1\"\n").joints[0]), 1e-6);
+  // A model the codec does not know is refused when the file is read (the protocol table knows the models).
+  EXPECT_THROW(one_joint("mit", "model = \"AK99-1\"\n"), ConfigError);
 }
 
 TEST(Estimators, OdrivePositionResolutionAssumesA14BitEncoderBehindTheGear) {

@@ -77,8 +77,15 @@ TEST(Factories, MitJointsGetAnMitDriveWithTheirModelsRanges) {
 }
 
 TEST(Factories, AnUnknownMitModelIsAConfigErrorNamingTheKey) {
-  // The parser accepts any model unless told the catalogue; the factory is what knows the codec.
-  const Config c = one_joint("mit", 1, "model = \"AK99-1\"\n");
+  // The parser refuses it against the protocol's catalogue; with a catalogue hook that lets it
+  // through, the factory is the second line of defence.
+  EXPECT_THROW(one_joint("mit", 1, "model = \"AK99-1\"\n"), ConfigError);
+  ParseOptions anything;
+  anything.known_models = [](const drivers::ProtocolInfo&) { return std::vector<std::string>{}; };
+  const Config c = parse_config("[buses.can0]\ninterface = \"vcan0\"\n[joints.j]\nbus = \"can0\"\nprotocol = \"mit\"\n"
+                                "node_id = 1\ntorque_limit = 5.0\nmodel = \"AK99-1\"\n[joints.j.controller]\n"
+                                "type = \"pid\"\nkp = 1\n",
+                                "<string>", anything);
   try {
     make_drive(c.joints[0]);
     ADD_FAILURE() << "no ConfigError";

@@ -62,7 +62,8 @@ struct ProtocolInfo {
   std::span<const std::string_view> (*models)() noexcept = nullptr;
   std::span<const std::string_view> drive_keys;  ///< the DriveSettings keys it reads
   bool needs_sync = false;        ///< its bus sends a SYNC after each cycle's commands
-  /// The drive of one joint (set-up time; ConfigError for an unknown model or bad settings).
+  /// The drive of one joint (set-up time; ConfigError "key: what is wrong" for an unknown model
+  /// or bad settings).
   std::unique_ptr<Drive> (*make_drive)(const DriveSpec& spec) = nullptr;
   /// Configures the node over the bus before enable (CiA 402: SDO); nullptr = nothing to do.
   void (*set_up)(can::Bus& bus, const Drive& drive, const FrameSink& others) = nullptr;
