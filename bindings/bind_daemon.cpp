@@ -11,6 +11,7 @@
 #include <deque>
 #include <map>
 #include <type_traits>
+#include <utility>
 
 #include "bind.hpp"
 #include "servoloop/daemon/config.hpp"
@@ -39,15 +40,20 @@ ParseOptions parse_options(const std::optional<std::map<std::string, std::vector
 
 std::string enum_name(std::string_view name) { return std::string(name); }
 
-// A described field as Python sees it: an enum by its name, an empty path as None.
+// The Python type of a described field: an enum by its name, an empty path as None.
 template <class F>
-py::object to_python(const Param& p, const F& field) {
+using PythonOf = std::conditional_t<std::is_enum_v<F>, std::string,
+                                    std::conditional_t<std::is_same_v<F, std::filesystem::path>,
+                                                       std::optional<std::filesystem::path>, F>>;
+
+template <class F>
+PythonOf<F> to_python(const Param& p, const F& field) {
   if constexpr (std::is_enum_v<F>) {
-    return py::str(std::string(p.rule.choices[static_cast<std::size_t>(field)]));
+    return std::string(p.rule.choices[static_cast<std::size_t>(field)]);
   } else if constexpr (std::is_same_v<F, std::filesystem::path>) {
-    return field.empty() ? py::none() : py::cast(field);
+    return field.empty() ? std::nullopt : std::optional<std::filesystem::path>(field);
   } else {
-    return py::cast(field);
+    return field;
   }
 }
 
@@ -57,25 +63,33 @@ const char* keep(std::string text) {
   return texts.emplace_back(std::move(text)).c_str();
 }
 
-// One read-only attribute per described field, named by its key: the Python view of a struct
-// comes from the same describe() as its TOML keys, JSON and docs.
+// One read-only attribute per described field, named by its key and typed by its field: the
+// Python view of a struct comes from the same describe() as its TOML keys, JSON and docs.
 template <Described T, class Class>
 Class& def_described(Class& cls) {
-  for (const Param& p : params_of<T>()) {
-    const std::string_view name = p.name;  // a literal in describe(): NUL-terminated, static
-    std::string doc(p.doc);
-    if (!p.rule.unit.empty()) doc.append(" ").append(p.rule.unit);
-    cls.def_property_readonly(
-        name.data(),
-        [name](const T& self) {
-          py::object out = py::none();
-          describe([&](const Param& q, const auto& field) {
-            if (q.name == name) out = to_python(q, field);
-          }, self);
-          return out;
-        },
-        keep(std::move(doc)));
-  }
+  T probe{};
+  describe(
+      [&cls](const Param& p, const auto& probe_field) {
+        using F = std::remove_cvref_t<decltype(probe_field)>;
+        const std::string_view name = p.name;  // a literal in describe(): NUL-terminated, static
+        std::string doc(p.doc);
+        if (!p.rule.unit.empty()) doc.append(" ").append(p.rule.unit);
+        cls.def_property_readonly(
+            name.data(),
+            [name](const T& self) {
+              PythonOf<F> out{};
+              describe(
+                  [&](const Param& q, const auto& field) {
+                    if constexpr (std::is_same_v<std::remove_cvref_t<decltype(field)>, F>) {
+                      if (q.name == name) out = to_python(q, field);
+                    }
+                  },
+                  self);
+              return out;
+            },
+            keep(std::move(doc)));
+      },
+      std::as_const(probe));
   return cls;
 }
 

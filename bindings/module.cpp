@@ -9,8 +9,8 @@ PYBIND11_MODULE(_core, m) {
   servoloop::bindings::bind_can(m);
   servoloop::bindings::bind_drivers(m);
   servoloop::bindings::bind_control(m);
-  servoloop::bindings::bind_daemon(m);
   servoloop::bindings::bind_lti(m);
   servoloop::bindings::bind_trajectory(m);
   servoloop::bindings::bind_dynamics(m);
+  servoloop::bindings::bind_daemon(m);  // last: its config classes hold the types bound above
 }

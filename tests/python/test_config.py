@@ -209,7 +209,10 @@ def test_known_models_checks_the_model_name():
     assert _core.parse_config(MINIMAL, known_models=catalog).joints[0].model == "AK80-6"
     message = error_of(MINIMAL.replace("AK80-6", "AK80-8"), known_models=catalog)
     assert 'unknown model for protocol mit; did you mean "AK80-6"? known models: AK10-9, AK80-6, AK80-9' in message
-    assert _core.parse_config(MINIMAL.replace("AK80-6", "AK80-8")).joints[0].model == "AK80-8"
+    # Without a catalogue the protocol's own models decide (the same table the daemon uses).
+    assert "known models: AK10-9, AK60-6, AK70-10, AK80-6" in error_of(MINIMAL.replace("AK80-6", "AK80-8"))
+    assert _core.protocol_models("mit")[:2] == ["AK10-9", "AK60-6"] and _core.protocol_models("odrive") == []
+    assert _core.protocol_names() == ["mit", "odrive", "cia402"] and _core.protocol_models("can9") is None
 
 
 # --- values ----------------------------------------------------------------------------------

@@ -1,6 +1,7 @@
 // servoloopd: the control daemon. Loads a TOML config, brings the drives up, runs the control
-// loop on a real-time thread, serves the local control socket, and on SIGINT/SIGTERM (or a
-// "stop" request) disables every drive before it exits.
+// loop on a real-time thread, serves the local control socket, and on SIGINT, SIGTERM, SIGHUP or
+// SIGQUIT (or a "stop" request) disables every drive before it exits: the control thread itself
+// runs the stop sequence from its next cycle (docs/safety.md).
 #include <signal.h>
 
 #include <atomic>
@@ -75,8 +76,8 @@ int main(int argc, char** argv) {
   // Block the stop signals in every thread; one thread waits for them synchronously.
   sigset_t stop_signals;
   sigemptyset(&stop_signals);
-  sigaddset(&stop_signals, SIGINT);
-  sigaddset(&stop_signals, SIGTERM);
+  // SIGHUP is what a closed SSH session sends, SIGQUIT what Ctrl-\ sends: both stop like SIGTERM.
+  for (const int sig : {SIGINT, SIGTERM, SIGHUP, SIGQUIT}) sigaddset(&stop_signals, sig);
   pthread_sigmask(SIG_BLOCK, &stop_signals, nullptr);
   signal(SIGPIPE, SIG_IGN);  // a client that hangs up must not kill the daemon
 
@@ -94,6 +95,8 @@ int main(int argc, char** argv) {
   if (!args.socket.empty()) config.socket.path = args.socket;
   if (!args.csv.empty()) config.telemetry.csv = args.csv;
 
+  // The control thread reads `stop` every cycle (Runtime::start), so a signal reaches the drives
+  // without the socket thread's poll or its clients on the path.
   std::atomic<bool> stop{false};
   std::thread([&stop, stop_signals] {
     int sig = 0;
@@ -102,6 +105,8 @@ int main(int argc, char** argv) {
   }).detach();
 
   try {
+    // From enable() on, every way out of this block (return, exception) disables the drives
+    // (~Runtime).
     daemon::Runtime runtime(config);
     std::vector<std::string> names;
     for (const auto& j : config.joints) names.push_back(j.name);
@@ -112,7 +117,7 @@ int main(int argc, char** argv) {
       telemetry.drain(runtime.loop().telemetry());
       runtime.service_buses(servoloop::monotonic_ns());
     });
-    runtime.start();
+    runtime.start(&stop);
     std::cout << "servoloopd: running " << config.joints.size() << " joint(s) at " << config.loop.rate_hz
               << " Hz; socket " << config.socket.path.string() << std::endl;
     for (const auto& note : runtime.realtime().notes) std::cout << "servoloopd: note: " << note << std::endl;

@@ -168,6 +168,7 @@ std::string ControlServer::handle_request(std::string_view line) {
     return json{{"ok", true}, {"note", "reset requested; check status for the outcome"}}.dump();
   }
   if (cmd == "stop") {
+    runtime_.request_stop();  // the control thread runs the stop sequence from its next cycle
     stop_requested_.store(true);
     return json{{"ok", true}}.dump();
   }

@@ -76,6 +76,7 @@ Runtime::Runtime(Config config, BusFactory open_bus) : config_(std::move(config)
   lp.supervisor.watchdog_cycles = config_.loop.watchdog_cycles;
   lp.supervisor.overrun_limit = config_.loop.overrun_limit;
   lp.supervisor.tx_blocked_cycles = config_.loop.tx_blocked_cycles;
+  lp.stop_cycles = config_.loop.stop_cycles;
   for (const BusConfig& b : config_.buses) {
     // A protocol that latches its commands on SYNC gets one on its bus whatever the file says.
     const bool needed = std::any_of(config_.joints.begin(), config_.joints.end(), [&](const JointConfig& j) {
@@ -89,8 +90,15 @@ Runtime::Runtime(Config config, BusFactory open_bus) : config_(std::move(config)
                                             config_.telemetry.ring_capacity);
 }
 
+// Every way out of a Runtime whose drives got an enable frame disables them: an exception or an
+// early return after enable() unwinds through here.
 Runtime::~Runtime() {
-  if (thread_started_) stop();
+  if (thread_started_ || enabled_) stop();
+}
+
+void Runtime::request_stop() noexcept {
+  stop_.store(true, std::memory_order_release);
+  if (loop_) loop_->request_stop();
 }
 
 void Runtime::send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept, bool only_unready) {
@@ -129,6 +137,7 @@ void Runtime::send_sync() {
 }
 
 void Runtime::enable(std::chrono::milliseconds timeout) {
+  enabled_ = true;  // from the first frame on, leaving disables (~Runtime)
   configure_nodes();
   const std::int64_t deadline = monotonic_ns() + static_cast<std::int64_t>(timeout.count()) * 1'000'000;
   auto all_answered = [&] {
@@ -179,11 +188,12 @@ void Runtime::service_buses(std::int64_t now_ns) {
 
 void* Runtime::thread_main(void* self) {
   auto* rt = static_cast<Runtime*>(self);
-  rt->loop_->run(rt->stop_);
+  rt->loop_->run(*rt->stop_signal_);
   return nullptr;
 }
 
-void Runtime::start() {
+void Runtime::start(const std::atomic<bool>* stop_signal) {
+  stop_signal_ = stop_signal != nullptr ? stop_signal : &stop_;
   const LoopConfig& lc = config_.loop;
   if (lc.lock_memory) {
     if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
@@ -233,12 +243,16 @@ void Runtime::start() {
 
 void Runtime::stop() {
   if (thread_started_) {
-    stop_.store(true, std::memory_order_release);
+    // The control thread sends the disable frames itself (the stop sequence, LoopParams::
+    // stop_cycles cycles), so no other thread's latency is on the path; join waits for its end.
+    request_stop();
     pthread_join(thread_, nullptr);
     thread_started_ = false;
+  } else {
+    send_to_all(&drivers::Drive::encode_disable);
+    send_sync();
   }
-  send_to_all(&drivers::Drive::encode_disable);
-  send_sync();
+  enabled_ = false;
 }
 
 std::optional<std::size_t> Runtime::joint_index(std::string_view name) const {

@@ -58,6 +58,7 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
   if (joints_.size() > kMaxJoints) throw Error("ControlLoop: at most " + std::to_string(kMaxJoints) + " joints");
   if (params_.telemetry_decimation == 0) params_.telemetry_decimation = 1;
   check_bus_options(params_.buses, buses_.size());
+  if (params_.stop_cycles == 0) throw ConfigError("ControlLoop: stop_cycles must be >= 1 (cycles of disable frames)");
   params_.buses.resize(buses_.size());
   std::vector<bool> owned(joints_.size(), false);
   std::size_t largest_group = 0;
@@ -235,12 +236,17 @@ void ControlLoop::write_commands() noexcept {
 void ControlLoop::write_bus(std::size_t b) noexcept {
   LoopBusStatus& s = bus_status_[b];
   const bool enable = s.reinit_pending && state_ == LoopState::kRunning;
+  const bool disable = state_ == LoopState::kStopping;
   const std::span<can::Frame> frames(tx_[b]);
   std::size_t n = 0;
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     if (joints_[i].bus != b) continue;
     drivers::Drive& d = *joints_[i].drive;
-    n += enable ? d.encode_enable(frames.subspan(n)) : d.encode_command(commands_[i], frames.subspan(n));
+    if (disable) {
+      n += d.encode_disable(frames.subspan(n));
+    } else {
+      n += enable ? d.encode_enable(frames.subspan(n)) : d.encode_command(commands_[i], frames.subspan(n));
+    }
   }
   const LoopBusOptions& o = params_.buses[b];
   if (o.send_sync) frames[n++] = can::Frame::classic(o.sync_id, {});
@@ -295,15 +301,29 @@ void ControlLoop::publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::i
   status_.store(status_scratch_);
 }
 
+// The stop sequence replaces supervision and control: whatever the state, from this cycle on
+// each drive gets its disable frames (the protocol's own sequence, e.g. MIT zero torque then
+// exit motor mode; CiA 402 disable operation then the SYNC that latches it).
+void ControlLoop::enter_stop() noexcept {
+  if (state_ == LoopState::kStopping || state_ == LoopState::kStopped) return;
+  state_ = LoopState::kStopping;
+  stop_cycles_left_ = params_.stop_cycles;
+}
+
 void ControlLoop::cycle(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept {
   const bool overran = wake_ns - deadline_ns > period_ns_;
   if (overran) ++overruns_;
+  if (stop_requested_.load(std::memory_order_acquire)) enter_stop();
   read_feedback();
   observe_buses();
-  supervise(overran);
-  estimate();
-  compute_commands();
-  write_commands();
+  const bool stopping = state_ == LoopState::kStopping;
+  if (!stopping && state_ != LoopState::kStopped) {
+    supervise(overran);
+    estimate();
+    compute_commands();
+  }
+  if (state_ != LoopState::kStopped) write_commands();
+  if (stopping && --stop_cycles_left_ == 0) state_ = LoopState::kStopped;
   const std::int64_t compute_ns = monotonic_ns() - wake_ns;
   wake_stats_.add(wake_ns - deadline_ns);
   compute_stats_.add(compute_ns);
@@ -314,7 +334,8 @@ void ControlLoop::cycle(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept
 void ControlLoop::run(const std::atomic<bool>& stop) noexcept {
   // Deadlines are t0 + k T on an absolute timeline: lateness never accumulates into drift.
   std::int64_t deadline = (monotonic_ns() / period_ns_ + 1) * period_ns_;
-  while (!stop.load(std::memory_order_acquire)) {
+  while (state_ != LoopState::kStopped) {
+    if (stop.load(std::memory_order_acquire)) request_stop();
     sleep_until_ns(deadline);
     cycle(deadline, monotonic_ns());
     deadline += period_ns_;
@@ -323,7 +344,6 @@ void ControlLoop::run(const std::atomic<bool>& stop) noexcept {
     const std::int64_t now = monotonic_ns();
     if (now > deadline + period_ns_) deadline += ((now - deadline) / period_ns_) * period_ns_;
   }
-  state_ = LoopState::kStopping;
 }
 
 }  // namespace servoloop::rt

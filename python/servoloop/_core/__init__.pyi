@@ -11,7 +11,7 @@ import typing
 from . import lti
 from . import trajectory
 from . import dynamics
-__all__: list[str] = ['AntiWindup', 'Bus', 'BusConfig', 'CanError', 'Config', 'ConfigError', 'ControllerConfig', 'DerivativeMode', 'DriveConfig', 'Error', 'Filter', 'Frame', 'GroupConfig', 'JointConfig', 'LoopConfig', 'ObserverConfig', 'Pid', 'PidCompat', 'PidConfig', 'PidParams', 'ProtocolError', 'RealtimeError', 'SendStatus', 'SocketCanBus', 'SocketConfig', 'StateFeedbackConfig', 'TelemetryConfig', 'TimeoutError', 'TrajectoryConfig', 'VirtualBus', 'VirtualBusHub', 'config_reference_markdown', 'config_schema', 'default_socket_path', 'dynamics', 'load_config', 'lti', 'mit_decode_command', 'mit_decode_reply', 'mit_encode_command', 'mit_encode_reply', 'mit_enter_frame', 'mit_exit_frame', 'mit_known_models', 'mit_model_limits', 'mit_zero_frame', 'parse_anti_windup', 'parse_config', 'parse_derivative_mode', 'parse_pid_compat', 'trajectory']
+__all__: list[str] = ['AntiWindup', 'Bus', 'BusConfig', 'CanError', 'Config', 'ConfigError', 'ControllerConfig', 'DerivativeMode', 'DriveSettings', 'Error', 'Filter', 'Frame', 'GroupConfig', 'JointConfig', 'LoopConfig', 'ObserverConfig', 'Pid', 'PidCompat', 'PidJointOptions', 'PidParams', 'ProtocolError', 'RealtimeError', 'SendStatus', 'SocketCanBus', 'SocketConfig', 'StateFeedbackConfig', 'TelemetryConfig', 'TimeoutError', 'VirtualBus', 'VirtualBusHub', 'config_reference_markdown', 'config_schema', 'default_socket_path', 'dynamics', 'load_config', 'lti', 'mit_decode_command', 'mit_decode_reply', 'mit_encode_command', 'mit_encode_reply', 'mit_enter_frame', 'mit_exit_frame', 'mit_known_models', 'mit_model_limits', 'mit_zero_frame', 'parse_anti_windup', 'parse_config', 'parse_derivative_mode', 'parse_pid_compat', 'protocol_models', 'protocol_names', 'trajectory']
 class Error(RuntimeError):
     pass
 class ConfigError(Error):
@@ -695,39 +695,39 @@ class LoopConfig:
     [loop]: the control thread (read-only)
     """
     @property
-    def cpu(self) -> int:
+    def cpu(self) -> typing.Any:
         """
-        CPU the control thread is pinned to; -1 = none
-        """
-    @property
-    def lock_memory(self) -> bool:
-        """
-        mlockall() before starting
+        CPU the control thread is pinned to; -1 = no pinning
         """
     @property
-    def overrun_limit(self) -> int:
+    def lock_memory(self) -> typing.Any:
         """
-        consecutive overruns before a fault; 0 = count only
-        """
-    @property
-    def priority(self) -> int:
-        """
-        SCHED_FIFO priority; 0 = no real-time request
+        mlockall() before starting, so page faults cannot stall the loop
         """
     @property
-    def rate_hz(self) -> float:
+    def overrun_limit(self) -> typing.Any:
         """
-        control rate [Hz]
-        """
-    @property
-    def tx_blocked_cycles(self) -> int:
-        """
-        consecutive cycles a bus refuses frames before a fault
+        0 = only count overruns; N > 0 = fault after N consecutive overruns
         """
     @property
-    def watchdog_cycles(self) -> int:
+    def priority(self) -> typing.Any:
         """
-        consecutive cycles without feedback before a fault
+        SCHED_FIFO priority of the control thread; 0 = don't ask for real-time scheduling
+        """
+    @property
+    def rate_hz(self) -> typing.Any:
+        """
+        control rate; the period is 1/rate_hz [Hz]
+        """
+    @property
+    def tx_blocked_cycles(self) -> typing.Any:
+        """
+        a bus that refuses frames (transmit queue full) this many consecutive cycles faults the loop
+        """
+    @property
+    def watchdog_cycles(self) -> typing.Any:
+        """
+        a joint whose feedback is missing this many consecutive cycles faults the loop
         """
 class SocketConfig:
     """
@@ -748,19 +748,19 @@ class TelemetryConfig:
     [telemetry]: per-cycle records (read-only)
     """
     @property
-    def csv(self) -> pathlib.Path | None:
+    def csv(self) -> typing.Any:
         """
-        CSV file path, or None when no CSV is written
+        CSV file of telemetry records; relative to the config file's directory
         """
     @property
-    def decimation(self) -> int:
+    def decimation(self) -> typing.Any:
         """
         record every Nth cycle
         """
     @property
-    def ring_capacity(self) -> int:
+    def ring_capacity(self) -> typing.Any:
         """
-        records buffered loop -> writer
+        records buffered between the loop and the writer (rounded up to a power of two)
         """
 class BusConfig:
     """
@@ -769,14 +769,14 @@ class BusConfig:
     def __repr__(self) -> str:
         ...
     @property
-    def fd(self) -> bool:
+    def fd(self) -> typing.Any:
         """
-        CAN FD enabled
+        CAN FD frames enabled
         """
     @property
-    def interface(self) -> str:
+    def interface(self) -> typing.Any:
         """
-        Linux network interface
+        network interface of the bus (can0, vcan0)
         """
     @property
     def name(self) -> str:
@@ -784,155 +784,136 @@ class BusConfig:
         bus name (the table key)
         """
     @property
-    def sync(self) -> bool:
+    def sync(self) -> typing.Any:
         """
-        a CANopen SYNC follows each cycle's command frames
+        send a CANopen SYNC (id 0x080) after the cycle's command frames (CiA 402 drives latch RPDOs on it)
         """
-class PidConfig:
+class PidJointOptions:
     """
-    2-DOF PID gains of a joint controller (read-only)
+    2-DOF PID of a joint controller (C++ control::PidJointOptions, read-only)
     """
     @property
-    def anti_windup(self) -> str:
+    def anti_windup(self) -> typing.Any:
         """
-        'none', 'clamp' or 'back_calculation'
+        integrator protection while saturated
         """
     @property
-    def b(self) -> float:
+    def b(self) -> typing.Any:
         """
         setpoint weight of the P term
         """
     @property
-    def c(self) -> float:
+    def c(self) -> typing.Any:
         """
         setpoint weight of the D term
         """
     @property
-    def continuous(self) -> bool:
+    def continuous(self) -> typing.Any:
         """
-        continuous joint: position errors wrapped to [-pi, pi]
-        """
-    @property
-    def deadband(self) -> float:
-        """
-        dead zone on the position error [rad]
+        continuous joint: position errors wrapped to [-pi, pi] (angle wrap)
         """
     @property
-    def derivative(self) -> str:
+    def deadband(self) -> typing.Any:
         """
-        'filtered', 'moving_average' or 'measured'
-        """
-    @property
-    def derivative_window(self) -> int:
-        """
-        samples averaged when derivative == 'moving_average'
+        position errors smaller than this count as zero [rad]
         """
     @property
-    def integral_limit(self) -> float:
+    def derivative(self) -> typing.Any:
         """
-        bound on |I| [N m]; inf = unbounded
+        "measured" = the drive's velocity (no differentiation); "filtered" = position differentiated through tf; "moving_average" = mean of the last derivative_window differences
         """
     @property
-    def kd(self) -> float:
+    def derivative_window(self) -> typing.Any:
+        """
+        backward differences averaged by derivative = "moving_average"
+        """
+    @property
+    def integral_limit(self) -> typing.Any:
+        """
+        bound on |I| [N m]
+        """
+    @property
+    def kd(self) -> typing.Any:
         """
         derivative gain [N m s/rad]
         """
     @property
-    def ki(self) -> float:
+    def ki(self) -> typing.Any:
         """
         integral gain [N m/(rad s)]
         """
     @property
-    def kp(self) -> float:
+    def kp(self) -> typing.Any:
         """
         proportional gain [N m/rad]
         """
     @property
-    def tf(self) -> float:
+    def tf(self) -> typing.Any:
         """
-        derivative filter time constant [s]; 0 = unfiltered
-        """
-    @property
-    def torque_rate_limit(self) -> float:
-        """
-        bound on |d torque/dt| [N m/s]; inf = unbounded
+        derivative filter time constant; 0 = unfiltered [s]
         """
     @property
-    def tt(self) -> float:
+    def torque_rate_limit(self) -> typing.Any:
         """
-        back-calculation tracking time [s]; 0 = automatic
+        bound on how fast the torque command may change [N m/s]
         """
-class DriveConfig:
+    @property
+    def tt(self) -> typing.Any:
+        """
+        tracking time of back_calculation; 0 = automatic [s]
+        """
+class DriveSettings:
     """
     [joints.<name>.drive]: drive units -> joint units (read-only)
     """
     @property
-    def gear_ratio(self) -> float:
+    def gear_ratio(self) -> typing.Any:
         """
         motor turns per joint turn
         """
     @property
-    def heartbeat_ms(self) -> int:
+    def heartbeat_ms(self) -> typing.Any:
         """
-        cia402: heartbeat period asked of the node [ms]
-        """
-    @property
-    def increments_per_rev(self) -> float:
-        """
-        cia402: position increments per motor turn (608Fh)
+        heartbeat period the node is told to produce (CiA 1017h); 0 = none
         """
     @property
-    def rated_torque(self) -> float:
+    def increments_per_rev(self) -> typing.Any:
         """
-        cia402: motor rated torque 6076h [N m]
-        """
-class TrajectoryConfig:
-    """
-    [joints.<name>.trajectory]: jerk-limited setpoint filter limits (read-only)
-    """
-    @property
-    def max_acceleration(self) -> float:
-        """
-        [rad/s^2]
+        position increments per motor turn (CiA 402 608Fh)
         """
     @property
-    def max_jerk(self) -> float:
+    def rated_torque(self) -> typing.Any:
         """
-        [rad/s^3]
-        """
-    @property
-    def max_velocity(self) -> float:
-        """
-        [rad/s]
+        motor rated torque (CiA 402 6076h); target and actual torque are per mille of it [N m]
         """
 class ObserverConfig:
     """
     [joints.<name>.observer]: estimator in front of the controller (read-only)
     """
     @property
-    def accel_std(self) -> float:
+    def accel_std(self) -> typing.Any:
         """
-        white acceleration noise of the model [rad/s^2]
-        """
-    @property
-    def alpha(self) -> float:
-        """
-        alpha_beta position gain; 0 = from accel_std and resolution
+        standard deviation of the white acceleration the model allows (process noise) [rad/s^2]
         """
     @property
-    def beta(self) -> float:
+    def alpha(self) -> typing.Any:
         """
-        alpha_beta velocity gain; 0 = from accel_std and resolution
-        """
-    @property
-    def resolution(self) -> float:
-        """
-        encoder resolution [rad] (quantization noise q^2/12); 0 = the drive's
+        alpha_beta: position gain; with beta, replaces the gains from accel_std and resolution
         """
     @property
-    def type(self) -> str:
+    def beta(self) -> typing.Any:
         """
-        'alpha_beta' or 'kalman'
+        alpha_beta: velocity gain (beta/dt per sample)
+        """
+    @property
+    def resolution(self) -> typing.Any:
+        """
+        encoder resolution: measurement noise q^2/12; 0 = the drive protocol's position step [rad]
+        """
+    @property
+    def type(self) -> typing.Any:
+        """
+        "alpha_beta" = steady-state alpha-beta tracker; "kalman" = Kalman filter on the constant-velocity model (its gain converges from the prior)
         """
 class StateFeedbackConfig:
     """
@@ -973,7 +954,7 @@ class ControllerConfig:
     [joints.<name>.controller] or [groups.<name>.controller] (read-only)
     """
     @property
-    def pid(self) -> PidConfig:
+    def pid(self) -> PidJointOptions:
         """
         PID gains when type == 'pid'
         """
@@ -985,7 +966,7 @@ class ControllerConfig:
     @property
     def type(self) -> str:
         """
-        'pid', 'state_feedback', 'lqr' or 'place'
+        'pid', 'state_feedback', 'lqr', 'place', 'computed_torque' or 'gravity_pd'
         """
 class JointConfig:
     """
@@ -1004,9 +985,9 @@ class JointConfig:
         the joint's controller (unused when in a group)
         """
     @property
-    def drive(self) -> DriveConfig:
+    def drive(self) -> DriveSettings:
         """
-        unit mapping of odrive and cia402 drives
+        unit mapping of the drive (the keys its protocol reads)
         """
     @property
     def group(self) -> str | None:
@@ -1051,7 +1032,7 @@ class JointConfig:
     @property
     def protocol(self) -> str:
         """
-        drive protocol: 'mit', 'odrive' or 'cia402'
+        drive protocol (a name of servoloop._core.protocol_names())
         """
     @property
     def torque_limit_nm(self) -> float:
@@ -1059,9 +1040,9 @@ class JointConfig:
         |torque| limit [N m]
         """
     @property
-    def trajectory(self) -> TrajectoryConfig | None:
+    def trajectory(self) -> ... | None:
         """
-        TrajectoryConfig, or None when setpoints are used as sent
+        MotionLimits of the setpoint shaper [rad/s, rad/s^2, rad/s^3], or None when setpoints are used as sent
         """
     @property
     def velocity_limit_rad_s(self) -> float:
@@ -1212,4 +1193,12 @@ def parse_derivative_mode(name: str) -> DerivativeMode:
     ...
 def parse_pid_compat(name: str) -> PidCompat:
     ...
+def protocol_models(protocol: str) -> list[str] | None:
+    """
+    The model names a protocol's codec knows ([] = any model); None for an unknown protocol
+    """
+def protocol_names() -> list[str]:
+    """
+    The drive protocols a joint may name (joints.<name>.protocol), in table order
+    """
 __version__: str = '0.1.0'

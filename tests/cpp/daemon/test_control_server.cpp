@@ -27,6 +27,7 @@ namespace {
 using namespace servoloop;
 using nlohmann::json;
 using test::LockstepDaemon;
+namespace wire = test::wire;
 namespace fs = std::filesystem;
 
 // shoulder and elbow (MIT nodes 1 and 2) on can0, cia5 (CiA 402 node 5) on can1.
@@ -254,19 +255,30 @@ TEST(ControlServer, ResetClearsAFeedbackTimeoutOnlyOnceTheDriveAnswersAgain) {
 
 // --- stop -----------------------------------------------------------------------------------
 
-TEST(ControlServer, StopRequestsShutdownAndEndsServingButLeavesTheDrivesToTheRuntime) {
+TEST(ControlServer, StopMakesTheNextCycleSendTheDisableFramesAndEndsServing) {
   ServedDaemon s;
   EXPECT_FALSE(s.server.stop_requested());
   s.d.rig.clear_sent();
   EXPECT_EQ(s.ask(R"({"cmd":"stop"})"), json({{"ok", true}}));
   EXPECT_TRUE(s.server.stop_requested());
-  EXPECT_TRUE(s.d.rig.bus("can0").sent().empty()) << "the daemon, not the server, runs the stop sequence";
+  EXPECT_TRUE(s.d.rig.bus("can0").sent().empty()) << "the control thread, not the server, sends the stop sequence";
+  // The very next cycle is the first of the stop sequence: each MIT drive's disable frames (zero
+  // command, exit motor mode), no command in between.
+  s.d.tick(1);
+  const auto first = s.d.rig.bus("can0").sent();
+  ASSERT_EQ(first.size(), 4u);
+  for (std::uint32_t node : {1u, 2u}) {
+    EXPECT_TRUE(wire::is_mit_zero_command(first[2 * (node - 1)], node, "AK80-6")) << node;
+    EXPECT_TRUE(wire::is_mit_special(first[2 * (node - 1) + 1], node, drivers::mit::MitSpecial::kExitMotorMode)) << node;
+  }
   const std::atomic<bool> never{false};
   const auto t0 = std::chrono::steady_clock::now();
   s.server.serve(never);  // returns at once: a stop was requested
   EXPECT_LT(std::chrono::steady_clock::now() - t0, std::chrono::seconds(5));
   s.d.tick(10);
-  EXPECT_EQ(s.status().at("state"), "running");
+  EXPECT_EQ(s.status().at("state"), "stopped") << "after loop.stop_cycles cycles of disable frames";
+  EXPECT_EQ(s.d.rig.bus("can0").sent().size(), 4u * 3u) << "3 cycles of disable frames, then nothing";
+  EXPECT_FALSE(s.d.rig.drive("can0", 1).enabled());
 }
 
 // --- malformed requests ---------------------------------------------------------------------

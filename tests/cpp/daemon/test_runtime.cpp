@@ -268,17 +268,27 @@ TEST(Runtime, StopOfARunningControlThreadJoinsItAndDisablesTheDrives) {
   EXPECT_FALSE(d.runtime.running());
   d.rig.bus("can0").serve_on_receive(false);
   d.rig.bus("can1").serve_on_receive(false);
-  // The last frames on each bus are the disable frames stop() sent after joining the thread.
+  // The last frames on each bus are the stop sequence the control thread sent itself before it
+  // ended: every drive's disable frames in each of loop.stop_cycles (3) cycles, nothing after.
   const auto can0 = d.rig.bus("can0").sent();
   const auto can1 = d.rig.bus("can1").sent();
-  ASSERT_GE(can0.size(), 2u);
-  ASSERT_GE(can1.size(), 3u);
+  ASSERT_GE(can0.size(), 6u);
+  ASSERT_GE(can1.size(), 9u);
   EXPECT_EQ(d.rig.bus("can0").log_dropped(), 0u);
   EXPECT_EQ(d.rig.bus("can1").log_dropped(), 0u);
-  EXPECT_TRUE(wire::is_mit_special(can0.back(), 1, MitSpecial::kExitMotorMode));
-  EXPECT_TRUE(wire::is_odrive_axis_state(can1[can1.size() - 3], 3, AxisState::kIdle));
-  EXPECT_TRUE(wire::is_cia402_rpdo1(can1[can1.size() - 2], 5, drivers::cia402::cw::kSwitchOn));
-  EXPECT_TRUE(wire::is_sync(can1.back()));
+  for (std::size_t k = 0; k < 3; ++k) {
+    SCOPED_TRACE(k);
+    const std::size_t m = can0.size() - 2 * (k + 1), c = can1.size() - 3 * (k + 1);
+    EXPECT_TRUE(wire::is_mit_zero_command(can0[m], 1, "AK80-6"));
+    EXPECT_TRUE(wire::is_mit_special(can0[m + 1], 1, MitSpecial::kExitMotorMode));
+    EXPECT_TRUE(wire::is_odrive_axis_state(can1[c], 3, AxisState::kIdle));
+    // CiA 402 steps down one state per cycle (disable operation, shutdown, disable voltage).
+    const bool down = wire::is_cia402_rpdo1(can1[c + 1], 5, drivers::cia402::cw::kSwitchOn) ||
+                      wire::is_cia402_rpdo1(can1[c + 1], 5, drivers::cia402::cw::kShutdown) ||
+                      wire::is_cia402_rpdo1(can1[c + 1], 5, drivers::cia402::cw::kDisableVoltage);
+    EXPECT_TRUE(down);
+    EXPECT_TRUE(wire::is_sync(can1[c + 2]));
+  }
   d.rig.step(1'000'000);
   d.rig.step(10'000'000);
   EXPECT_FALSE(d.rig.drive("can0", 1).enabled());

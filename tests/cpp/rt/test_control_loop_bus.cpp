@@ -3,6 +3,8 @@
 // records the wire. No simulator: the loop, not arm()ed, commands zero torque each cycle.
 #include <gtest/gtest.h>
 
+#include <atomic>
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -29,10 +31,11 @@ struct TwoDrives {
   drivers::MitDrive a{node(1)}, b{node(2)};
 
   std::unique_ptr<rt::ControlLoop> make(std::vector<rt::LoopBusOptions> options,
-                                        std::vector<can::Bus*> buses = {}) {
+                                        std::vector<can::Bus*> buses = {}, std::uint32_t stop_cycles = 3) {
     if (buses.empty()) buses = {&loop_end};
     rt::LoopParams p;
     p.buses = std::move(options);
+    p.stop_cycles = stop_cycles;
     rt::LoopJoint ja, jb;
     ja.drive = &a;
     jb.drive = &b;
@@ -120,6 +123,86 @@ TEST(LoopBusOptions, InvalidOptionsAreConfigErrors) {
   EXPECT_THROW(r.make({{}, {}}), ConfigError) << "options for 2 buses, 1 bus";
   std::vector<can::Bus*> nine(9, &r.loop_end);
   EXPECT_THROW(r.make({}, nine), ConfigError);
+}
+
+// --- the stop sequence -------------------------------------------------------------------------
+
+bool is_mit_disable_pair(const std::vector<can::Frame>& f, std::size_t at, std::uint32_t node) {
+  if (f.size() < at + 2 || f[at].id != node || f[at + 1].id != node) return false;
+  const auto zero = drivers::mit::decode_command(drivers::mit::MitLimits{}, f[at].payload());
+  // 12-bit torque codes: "zero" is the code nearest 0 N m.
+  return zero && std::abs(zero->torque_nm) < 0.05 && zero->kp_nm_per_rad == 0.0 && zero->kd_nm_s_per_rad == 0.0 &&
+         drivers::mit::decode_special(f[at + 1].payload()) == drivers::mit::MitSpecial::kExitMotorMode;
+}
+
+TEST(LoopStop, TheNextCycleAfterARequestSendsEveryDrivesDisableFramesForStopCyclesThenNothing) {
+  TwoDrives r;
+  auto loop = r.make({{.send_sync = true}}, {}, 4);
+  loop->cycle(0, 0);
+  ASSERT_EQ(r.sent().size(), 3u) << "a command cycle: two commands and the SYNC";
+  loop->request_stop();
+  for (int k = 1; k <= 4; ++k) {
+    SCOPED_TRACE(k);
+    EXPECT_FALSE(loop->stopped());
+    loop->cycle(k * 1'000'000, k * 1'000'000);
+    const auto frames = r.sent();
+    ASSERT_EQ(frames.size(), 5u);
+    EXPECT_TRUE(is_mit_disable_pair(frames, 0, 1));
+    EXPECT_TRUE(is_mit_disable_pair(frames, 2, 2));
+    EXPECT_EQ(frames[4].id, rt::kCanopenSyncId) << "the SYNC latches what the disable frames set";
+    EXPECT_EQ(loop->status().load().last.state, k < 4 ? rt::LoopState::kStopping : rt::LoopState::kStopped);
+  }
+  EXPECT_TRUE(loop->stopped());
+  loop->cycle(5'000'000, 5'000'000);
+  EXPECT_TRUE(r.sent().empty()) << "a stopped loop sends nothing";
+  EXPECT_EQ(loop->status().load().last.state, rt::LoopState::kStopped);
+}
+
+TEST(LoopStop, AFaultedLoopStopsTheSameWay) {
+  TwoDrives r;
+  auto loop = r.make({{}});
+  loop->arm();
+  // No drive ever answers: the watchdog faults the loop (zero torque commands, drives enabled).
+  for (int k = 0; k < 200; ++k) loop->cycle(k, k);
+  ASSERT_EQ(loop->status().load().last.state, rt::LoopState::kFault);
+  r.sent();
+  loop->request_stop();
+  loop->cycle(200, 200);
+  const auto frames = r.sent();
+  ASSERT_EQ(frames.size(), 4u);
+  EXPECT_TRUE(is_mit_disable_pair(frames, 0, 1));
+  EXPECT_TRUE(is_mit_disable_pair(frames, 2, 2));
+}
+
+TEST(LoopStop, RunEndsWithTheStopSequenceWhenItsFlagIsSet) {
+  TwoDrives r;
+  auto loop = r.make({{}}, {}, 2);
+  std::atomic<bool> stop{true};  // set before the first cycle: run() still disables, twice
+  loop->run(stop);
+  EXPECT_TRUE(loop->stopped());
+  const auto frames = r.sent();
+  ASSERT_EQ(frames.size(), 8u);
+  for (std::size_t c = 0; c < 2; ++c) {
+    EXPECT_TRUE(is_mit_disable_pair(frames, 4 * c, 1)) << c;
+    EXPECT_TRUE(is_mit_disable_pair(frames, 4 * c + 2, 2)) << c;
+  }
+}
+
+TEST(LoopStop, StopCyclesAllocateNothingAndZeroStopCyclesIsAConfigError) {
+  TwoDrives r;
+  auto loop = r.make({{.send_sync = true}}, {}, 50);
+  loop->cycle(0, 0);
+  std::vector<can::Frame> sink(16);
+  r.wire.receive(sink);
+  servoloop::test::AllocationGuard guard;
+  loop->request_stop();
+  for (int k = 1; k < 60; ++k) {
+    loop->cycle(k, k);
+    r.wire.receive(sink);
+  }
+  EXPECT_EQ(guard.count(), 0u);
+  EXPECT_TRUE(loop->stopped());
+  EXPECT_THROW(r.make({{}}, {}, 0), ConfigError);
 }
 
 }  // namespace

@@ -53,6 +53,7 @@ struct LoopConfig {
   std::uint32_t watchdog_cycles = 50;  ///< consecutive cycles without feedback before a fault
   std::uint32_t overrun_limit = 0;     ///< consecutive overruns before a fault; 0 = count only
   std::uint32_t tx_blocked_cycles = 10;  ///< consecutive cycles a bus refuses frames before a fault
+  std::uint32_t stop_cycles = 3;  ///< cycles of disable frames the stop sequence sends
 };
 
 template <class V, class P>
@@ -74,6 +75,9 @@ constexpr void describe(V&& v, P& p) {
   v(Param{"tx_blocked_cycles", integer_in(1, 1000000),
           "a bus that refuses frames (transmit queue full) this many consecutive cycles faults the loop"},
     p.tx_blocked_cycles);
+  v(Param{"stop_cycles", integer_in(1, 1000),
+          "on stop the control thread sends every drive its disable frames in this many consecutive cycles"},
+    p.stop_cycles);
 }
 
 /// Default control socket: $SERVOLOOP_RUNTIME_DIR/servoloopd.sock when that variable is set and

@@ -48,11 +48,19 @@ class Runtime {
   /// Throws TimeoutError naming the joints that stayed silent.
   void enable(std::chrono::milliseconds timeout);
 
-  /// Start the control thread (SCHED_FIFO and mlockall when permitted).
-  void start();
+  /// Start the control thread (SCHED_FIFO and mlockall when permitted). When stop_signal is
+  /// given, the thread also reads it every cycle and runs its stop sequence once it is true (the
+  /// daemon's signal flag: a signal reaches the drives without another thread on the path).
+  void start(const std::atomic<bool>* stop_signal = nullptr);
 
-  /// Stop the control thread, then command zero torque and disable every drive.
+  /// Disable every drive and end the control thread: with the thread running it runs the stop
+  /// sequence itself (disable frames for loop.stop_cycles cycles) and is joined; otherwise the
+  /// disable frames are sent from here. Idempotent; ~Runtime calls it once enable() has begun.
   void stop();
+
+  /// Ask the control thread to run its stop sequence from its next cycle (any thread, and
+  /// async-signal-safe); stop() then joins it.
+  void request_stop() noexcept;
 
   /// Validate and publish a new setpoint; returns an error message, or empty on success.
   std::string set_setpoint(std::string_view joint, double position_rad, double velocity_rad_s,
@@ -91,7 +99,9 @@ class Runtime {
   RealtimeReport realtime_;
   pthread_t thread_{};
   bool thread_started_ = false;
+  bool enabled_ = false;  // enable() has sent frames and stop() has not disabled since
   std::atomic<bool> stop_{false};
+  const std::atomic<bool>* stop_signal_ = &stop_;  // what the control thread's run() reads
 };
 
 }  // namespace servoloop::daemon

@@ -60,6 +60,10 @@ struct LoopParams {
   SupervisorParams supervisor;
   /// Per bus, by index; buses without an entry get the defaults (no SYNC).
   std::vector<LoopBusOptions> buses;
+  /// Cycles of the stop sequence: after a stop request every drive gets its disable frames
+  /// (then the bus's SYNC) in this many consecutive cycles, so one refused or lost frame does
+  /// not leave a drive enabled. >= 1.
+  std::uint32_t stop_cycles = 3;
 };
 
 /// One bus as the loop saw it, published every cycle.
@@ -105,8 +109,19 @@ class ControlLoop {
   /// One cycle (steps 2-7) for the deadline deadline_ns, woken at wake_ns. noexcept, no allocation.
   void cycle(std::int64_t deadline_ns, std::int64_t wake_ns) noexcept;
 
-  /// Run cycles on CLOCK_MONOTONIC from the next period boundary until stop is set.
+  /// Run cycles on CLOCK_MONOTONIC from the next period boundary until the stop sequence has
+  /// ended: a request_stop() or `stop` becoming true (read every cycle) starts it.
   void run(const std::atomic<bool>& stop) noexcept;
+
+  /// Ask the loop to stop (any thread, async-signal-safe): from its next cycle on it sends
+  /// every drive's disable frames instead of commands for LoopParams::stop_cycles cycles, then
+  /// reaches LoopState::kStopped and run() returns. The first disable frame therefore leaves
+  /// within one period (plus the wake-up latency) of the request, whatever other threads do.
+  void request_stop() noexcept { stop_requested_.store(true, std::memory_order_release); }
+
+  /// True once the stop sequence has sent its last cycle of disable frames (the loop's own
+  /// thread, or lockstep; other threads read status()).
+  bool stopped() const noexcept { return state_ == LoopState::kStopped; }
 
   /// Drain received frames and route them to the drives (step 2; also used before run()).
   void read_feedback() noexcept;
@@ -136,6 +151,7 @@ class ControlLoop {
   void compute_commands() noexcept;
   void write_commands() noexcept;
   void write_bus(std::size_t b) noexcept;
+  void enter_stop() noexcept;
   void publish(std::int64_t deadline_ns, std::int64_t wake_ns, std::int64_t compute_ns) noexcept;
 
   LoopParams params_;
@@ -148,6 +164,8 @@ class ControlLoop {
   Seqlock<SetpointTable> setpoints_;
   Seqlock<LoopStatus> status_;
   std::atomic<bool> reset_requested_{false};
+  std::atomic<bool> stop_requested_{false};
+  static_assert(std::atomic<bool>::is_always_lock_free, "request_stop() must be async-signal-safe");
 
   // Preallocated workspace (sized at construction).
   std::vector<can::Frame> rx_;
@@ -165,6 +183,7 @@ class ControlLoop {
 
   LoopState state_ = LoopState::kStarting;
   std::uint64_t cycle_ = 0;
+  std::uint32_t stop_cycles_left_ = 0;  // disable cycles still to send while kStopping
   std::uint64_t overruns_ = 0;
   std::uint64_t rx_frames_ = 0, rx_unrouted_ = 0, rx_malformed_ = 0, tx_frames_ = 0, tx_failed_ = 0;
   DurationStats wake_stats_;
