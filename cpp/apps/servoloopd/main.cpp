@@ -112,6 +112,8 @@ int main(int argc, char** argv) {
     for (const auto& j : config.joints) names.push_back(j.name);
     daemon::TelemetryWriter telemetry(config.telemetry.csv, names);
     runtime.enable(std::chrono::milliseconds(args.enable_timeout_ms));
+    // A fatal signal or std::terminate from here on sends these frames before the process dies.
+    const daemon::CrashGuard crash_guard(runtime.emergency_frames());
     daemon::ControlServer server(runtime, {config.socket.path, config.socket.mode});
     server.on_tick([&] {
       telemetry.drain(runtime.loop().telemetry());

@@ -255,6 +255,24 @@ void Runtime::stop() {
   enabled_ = false;
 }
 
+std::vector<EmergencyFrame> Runtime::emergency_frames() const {
+  std::vector<EmergencyFrame> out;
+  for (std::size_t b = 0; b < buses_.size(); ++b) {
+    for (std::size_t i = 0; i < drives_.size(); ++i) {
+      if (loop_->joint_bus(i) != b) continue;
+      std::vector<can::Frame> frames(drives_[i]->max_frames_per_call());
+      frames.resize(drives_[i]->encode_disable(frames));
+      for (const can::Frame& f : frames) out.push_back({buses_[b].get(), f});
+    }
+    if (sync_bus_[b]) {
+      can::Frame sync;
+      drivers::canopen::encode_sync(sync);
+      out.push_back({buses_[b].get(), sync});
+    }
+  }
+  return out;
+}
+
 std::optional<std::size_t> Runtime::joint_index(std::string_view name) const {
   for (std::size_t i = 0; i < config_.joints.size(); ++i) {
     if (config_.joints[i].name == name) return i;

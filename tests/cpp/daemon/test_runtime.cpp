@@ -234,6 +234,66 @@ TEST(Runtime, StopSendsEachDriveItsDisableFramesOnceAndTheSimulatedDrivesEndDisa
   }
 }
 
+// A bus the Runtime uses but does not own, so that what it sent outlives it.
+class BorrowedBus final : public can::Bus {
+ public:
+  explicit BorrowedBus(can::Bus& bus) : bus_(bus) {}
+  can::SendStatus send(const can::Frame& f) noexcept override { return bus_.send(f); }
+  std::size_t send_batch(std::span<const can::Frame> f) noexcept override { return bus_.send_batch(f); }
+  std::size_t receive(std::span<can::Frame> out) noexcept override { return bus_.receive(out); }
+  bool wait_readable(std::int64_t timeout_ns) noexcept override { return bus_.wait_readable(timeout_ns); }
+  can::BusCounters counters() const noexcept override { return bus_.counters(); }
+  int last_error() const noexcept override { return bus_.last_error(); }
+  can::BusHealth health() const noexcept override { return bus_.health(); }
+
+ private:
+  can::Bus& bus_;
+};
+
+TEST(Runtime, LeavingARuntimeAfterEnableWithoutStopDisablesTheDrives) {
+  // What a start-up failure after enable does (say the socket cannot be bound): the exception
+  // unwinds through ~Runtime, which must not leave the drives enabled.
+  test::SimRig rig(mixed_specs());
+  std::vector<std::unique_ptr<can::Bus>> kept;
+  const daemon::BusFactory open = [&](const daemon::BusConfig& b) -> std::unique_ptr<can::Bus> {
+    kept.push_back(rig.factory()(b));
+    return std::make_unique<BorrowedBus>(*kept.back());
+  };
+  {
+    daemon::Runtime runtime(daemon::parse_config(mixed_config()), open);
+    runtime.enable(kEnableTimeout);
+    ASSERT_TRUE(rig.drive("can0", 1).enabled());
+    rig.clear_sent();
+  }
+  const auto can0 = rig.bus("can0").sent();
+  ASSERT_EQ(can0.size(), 2u);
+  EXPECT_TRUE(wire::is_mit_special(can0[1], 1, MitSpecial::kExitMotorMode));
+  EXPECT_EQ(rig.bus("can1").sent().size(), 3u) << "odrive idle, cia402 disable operation, SYNC";
+  rig.step(1'000'000);
+  rig.step(10'000'000);
+  for (auto [bus, node] : {std::pair{"can0", 1}, std::pair{"can1", 3}, std::pair{"can1", 5}}) {
+    EXPECT_FALSE(rig.drive(bus, static_cast<std::uint32_t>(node)).enabled()) << bus << " " << node;
+  }
+}
+
+TEST(Runtime, EmergencyFramesAreEachDrivesDisableFramesOnItsBusThenTheSync) {
+  LockstepDaemon d(mixed_config(), mixed_specs());
+  d.runtime.enable(kEnableTimeout);
+  d.tick(50);
+  const std::vector<daemon::EmergencyFrame> frames = d.runtime.emergency_frames();
+  ASSERT_EQ(frames.size(), 5u);
+  can::Bus* can0 = frames[0].bus;
+  EXPECT_TRUE(wire::is_mit_zero_command(frames[0].frame, 1, "AK80-6"));
+  EXPECT_TRUE(wire::is_mit_special(frames[1].frame, 1, MitSpecial::kExitMotorMode));
+  EXPECT_EQ(frames[1].bus, can0);
+  EXPECT_NE(frames[2].bus, can0);
+  EXPECT_TRUE(wire::is_odrive_axis_state(frames[2].frame, 3, AxisState::kIdle));
+  EXPECT_TRUE(wire::is_cia402_rpdo1(frames[3].frame, 5, drivers::cia402::cw::kSwitchOn)) << "disable operation";
+  EXPECT_TRUE(wire::is_sync(frames[4].frame));
+  EXPECT_EQ(frames[4].bus, frames[2].bus);
+  d.runtime.stop();
+}
+
 TEST(Runtime, StopOfARunningControlThreadJoinsItAndDisablesTheDrives) {
   LockstepDaemon d(loop_table(500, 200) + "[buses.can0]\ninterface = \"vcan0\"\n[buses.can1]\ninterface = \"vcan1\"\n" +
                        joint_table("mit1", "can0", "mit", 1) + joint_table("odrive3", "can1", "odrive", 3) +

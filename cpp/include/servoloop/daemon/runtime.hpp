@@ -15,6 +15,7 @@
 #include "servoloop/can/bus_reopener.hpp"
 #include "servoloop/control/controller.hpp"
 #include "servoloop/daemon/config.hpp"
+#include "servoloop/daemon/crash_guard.hpp"
 #include "servoloop/drivers/drive.hpp"
 #include "servoloop/rt/control_loop.hpp"
 
@@ -67,6 +68,10 @@ class Runtime {
                            double torque_ff_nm);
 
   std::optional<std::size_t> joint_index(std::string_view name) const;
+
+  /// Every drive's disable frames as they would be sent now (then the SYNC of buses that carry
+  /// one), each with its bus: what a CrashGuard sends if the process dies.
+  std::vector<EmergencyFrame> emergency_frames() const;
 
   /// Outside the loop (the server's tick): reopen buses whose adapter went away, with backoff.
   void service_buses(std::int64_t now_ns);
