@@ -695,37 +695,42 @@ class LoopConfig:
     [loop]: the control thread (read-only)
     """
     @property
-    def cpu(self) -> typing.Any:
+    def cpu(self) -> int:
         """
         CPU the control thread is pinned to; -1 = no pinning
         """
     @property
-    def lock_memory(self) -> typing.Any:
+    def lock_memory(self) -> bool:
         """
         mlockall() before starting, so page faults cannot stall the loop
         """
     @property
-    def overrun_limit(self) -> typing.Any:
+    def overrun_limit(self) -> int:
         """
         0 = only count overruns; N > 0 = fault after N consecutive overruns
         """
     @property
-    def priority(self) -> typing.Any:
+    def priority(self) -> int:
         """
         SCHED_FIFO priority of the control thread; 0 = don't ask for real-time scheduling
         """
     @property
-    def rate_hz(self) -> typing.Any:
+    def rate_hz(self) -> float:
         """
         control rate; the period is 1/rate_hz [Hz]
         """
     @property
-    def tx_blocked_cycles(self) -> typing.Any:
+    def stop_cycles(self) -> int:
+        """
+        on stop the control thread sends every drive its disable frames in this many consecutive cycles
+        """
+    @property
+    def tx_blocked_cycles(self) -> int:
         """
         a bus that refuses frames (transmit queue full) this many consecutive cycles faults the loop
         """
     @property
-    def watchdog_cycles(self) -> typing.Any:
+    def watchdog_cycles(self) -> int:
         """
         a joint whose feedback is missing this many consecutive cycles faults the loop
         """
@@ -748,17 +753,17 @@ class TelemetryConfig:
     [telemetry]: per-cycle records (read-only)
     """
     @property
-    def csv(self) -> typing.Any:
+    def csv(self) -> pathlib.Path | None:
         """
         CSV file of telemetry records; relative to the config file's directory
         """
     @property
-    def decimation(self) -> typing.Any:
+    def decimation(self) -> int:
         """
         record every Nth cycle
         """
     @property
-    def ring_capacity(self) -> typing.Any:
+    def ring_capacity(self) -> int:
         """
         records buffered between the loop and the writer (rounded up to a power of two)
         """
@@ -769,12 +774,12 @@ class BusConfig:
     def __repr__(self) -> str:
         ...
     @property
-    def fd(self) -> typing.Any:
+    def fd(self) -> bool:
         """
         CAN FD frames enabled
         """
     @property
-    def interface(self) -> typing.Any:
+    def interface(self) -> str:
         """
         network interface of the bus (can0, vcan0)
         """
@@ -784,7 +789,7 @@ class BusConfig:
         bus name (the table key)
         """
     @property
-    def sync(self) -> typing.Any:
+    def sync(self) -> bool:
         """
         send a CANopen SYNC (id 0x080) after the cycle's command frames (CiA 402 drives latch RPDOs on it)
         """
@@ -793,72 +798,72 @@ class PidJointOptions:
     2-DOF PID of a joint controller (C++ control::PidJointOptions, read-only)
     """
     @property
-    def anti_windup(self) -> typing.Any:
+    def anti_windup(self) -> str:
         """
         integrator protection while saturated
         """
     @property
-    def b(self) -> typing.Any:
+    def b(self) -> float:
         """
         setpoint weight of the P term
         """
     @property
-    def c(self) -> typing.Any:
+    def c(self) -> float:
         """
         setpoint weight of the D term
         """
     @property
-    def continuous(self) -> typing.Any:
+    def continuous(self) -> bool:
         """
         continuous joint: position errors wrapped to [-pi, pi] (angle wrap)
         """
     @property
-    def deadband(self) -> typing.Any:
+    def deadband(self) -> float:
         """
         position errors smaller than this count as zero [rad]
         """
     @property
-    def derivative(self) -> typing.Any:
+    def derivative(self) -> str:
         """
         "measured" = the drive's velocity (no differentiation); "filtered" = position differentiated through tf; "moving_average" = mean of the last derivative_window differences
         """
     @property
-    def derivative_window(self) -> typing.Any:
+    def derivative_window(self) -> int:
         """
         backward differences averaged by derivative = "moving_average"
         """
     @property
-    def integral_limit(self) -> typing.Any:
+    def integral_limit(self) -> float:
         """
         bound on |I| [N m]
         """
     @property
-    def kd(self) -> typing.Any:
+    def kd(self) -> float:
         """
         derivative gain [N m s/rad]
         """
     @property
-    def ki(self) -> typing.Any:
+    def ki(self) -> float:
         """
         integral gain [N m/(rad s)]
         """
     @property
-    def kp(self) -> typing.Any:
+    def kp(self) -> float:
         """
         proportional gain [N m/rad]
         """
     @property
-    def tf(self) -> typing.Any:
+    def tf(self) -> float:
         """
         derivative filter time constant; 0 = unfiltered [s]
         """
     @property
-    def torque_rate_limit(self) -> typing.Any:
+    def torque_rate_limit(self) -> float:
         """
         bound on how fast the torque command may change [N m/s]
         """
     @property
-    def tt(self) -> typing.Any:
+    def tt(self) -> float:
         """
         tracking time of back_calculation; 0 = automatic [s]
         """
@@ -867,22 +872,22 @@ class DriveSettings:
     [joints.<name>.drive]: drive units -> joint units (read-only)
     """
     @property
-    def gear_ratio(self) -> typing.Any:
+    def gear_ratio(self) -> float:
         """
         motor turns per joint turn
         """
     @property
-    def heartbeat_ms(self) -> typing.Any:
+    def heartbeat_ms(self) -> int:
         """
         heartbeat period the node is told to produce (CiA 1017h); 0 = none
         """
     @property
-    def increments_per_rev(self) -> typing.Any:
+    def increments_per_rev(self) -> float:
         """
         position increments per motor turn (CiA 402 608Fh)
         """
     @property
-    def rated_torque(self) -> typing.Any:
+    def rated_torque(self) -> float:
         """
         motor rated torque (CiA 402 6076h); target and actual torque are per mille of it [N m]
         """
@@ -891,27 +896,27 @@ class ObserverConfig:
     [joints.<name>.observer]: estimator in front of the controller (read-only)
     """
     @property
-    def accel_std(self) -> typing.Any:
+    def accel_std(self) -> float:
         """
         standard deviation of the white acceleration the model allows (process noise) [rad/s^2]
         """
     @property
-    def alpha(self) -> typing.Any:
+    def alpha(self) -> float:
         """
         alpha_beta: position gain; with beta, replaces the gains from accel_std and resolution
         """
     @property
-    def beta(self) -> typing.Any:
+    def beta(self) -> float:
         """
         alpha_beta: velocity gain (beta/dt per sample)
         """
     @property
-    def resolution(self) -> typing.Any:
+    def resolution(self) -> float:
         """
         encoder resolution: measurement noise q^2/12; 0 = the drive protocol's position step [rad]
         """
     @property
-    def type(self) -> typing.Any:
+    def type(self) -> str:
         """
         "alpha_beta" = steady-state alpha-beta tracker; "kalman" = Kalman filter on the constant-velocity model (its gain converges from the prior)
         """
@@ -1040,7 +1045,7 @@ class JointConfig:
         |torque| limit [N m]
         """
     @property
-    def trajectory(self) -> ... | None:
+    def trajectory(self) -> trajectory.MotionLimits | None:
         """
         MotionLimits of the setpoint shaper [rad/s, rad/s^2, rad/s^3], or None when setpoints are used as sent
         """

@@ -1,0 +1,155 @@
+"""Every way servoloopd stops ends with the drive disabled, measured from a python-can capture of
+the real bus: the daemon and the simulator are separate processes on vcan.
+
+Cycle counts here are an upper bound that the User-Mode Linux guest can meet (signal delivery to
+another process and the guest's wake-ups take milliseconds there); the exact count, one cycle from
+the request to the first disable frame, is proven in lockstep (tests/cpp/daemon/test_control_server.cpp,
+tests/cpp/rt/test_control_loop_bus.cpp)."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import threading
+import time
+
+import pytest
+
+from servoloop.demo import tool_path
+
+EXIT_MOTOR_MODE = bytes([0xFF] * 7 + [0xFD])
+ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
+# Command frames the daemon may send after the request before its first disable frame. The
+# lockstep tests prove 1; this bound leaves the guest room for its slow signal delivery.
+MAX_COMMANDS_AFTER_REQUEST = 20
+
+
+def _drain(bus) -> None:
+    while bus.recv(timeout=0) is not None:
+        pass
+
+
+def _capture_until_exit(bus, proc, timeout: float = 20) -> list:
+    """Frames of node 1 from now until the daemon has exited and the bus is quiet."""
+    frames = []
+    deadline = time.monotonic() + timeout
+    quiet_since = None
+    while time.monotonic() < deadline:
+        msg = bus.recv(timeout=0.05)
+        if msg is not None:
+            if msg.arbitration_id == 1:
+                frames.append(msg)
+            quiet_since = None
+            continue
+        if proc.poll() is not None:
+            quiet_since = quiet_since or time.monotonic()
+            if time.monotonic() - quiet_since > 0.3:
+                break
+    return frames
+
+
+def _commands_before_disable(frames, t_request: float) -> tuple[int, bool]:
+    """(command frames after t_request before the first exit-motor-mode frame, whether one came)."""
+    commands = 0
+    for msg in frames:
+        data = bytes(msg.data)
+        if msg.timestamp < t_request:
+            continue
+        if data == EXIT_MOTOR_MODE:
+            return commands, True
+        if msg.dlc == 8 and data != ENTER_MOTOR_MODE:
+            commands += 1
+    return commands, False
+
+
+def _sim_motors(rig) -> list:
+    rig.sim_state.unlink(missing_ok=True)
+    rig.sim.send_signal(signal.SIGUSR1)
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not rig.sim_state.exists():
+        time.sleep(0.05)
+    state = json.loads(rig.sim_state.read_text())
+    return state["motors"]
+
+
+def _flood(socket_path: str, stop: threading.Event) -> None:
+    # A client that asks for status as fast as it can: it must not delay the stop.
+    from servoloop import client
+
+    try:
+        with client.Client(socket_path) as c:
+            while not stop.is_set():
+                c.status()
+    except Exception:  # the daemon going away ends the flood
+        pass
+
+
+def _moving(rig) -> None:
+    with rig.client() as c:
+        c.set_position("j1", 1.0)
+    time.sleep(0.15)  # mid-step: the loop commands torque
+
+
+@pytest.mark.parametrize("how", ["SIGTERM", "SIGHUP", "SIGQUIT", "stop"])
+def test_every_stop_request_disables_the_drive_within_a_few_cycles_while_clients_flood(rig, python_can_bus, how):
+    rig.start_sim()
+    rig.start_daemon()
+    stop_flood = threading.Event()
+    flooders = [threading.Thread(target=_flood, args=(rig.socket, stop_flood), daemon=True) for _ in range(4)]
+    for t in flooders:
+        t.start()
+    _moving(rig)
+    _drain(python_can_bus)
+    t_request = time.time()
+    if how == "stop":
+        with rig.client() as c:
+            c.stop()
+    else:
+        rig.daemon.send_signal(getattr(signal, how))
+    frames = _capture_until_exit(python_can_bus, rig.daemon)
+    stop_flood.set()
+    out, _ = rig.daemon.communicate(timeout=20)
+    assert rig.daemon.returncode == 0, out
+    assert "drives disabled" in out
+    commands, disabled = _commands_before_disable(frames, t_request)
+    assert disabled, f"no exit-motor-mode frame after {how}"
+    assert commands <= MAX_COMMANDS_AFTER_REQUEST, f"{commands} command frames after {how} before the disable"
+    print(f"{how}: {commands} command frame(s) between the request and the first disable frame")
+    assert sum(bytes(m.data) == EXIT_MOTOR_MODE for m in frames) >= 3, "loop.stop_cycles = 3 cycles of disable"
+    assert not any(m["enabled"] for m in _sim_motors(rig))
+
+
+@pytest.mark.parametrize("sig", ["SIGSEGV", "SIGABRT", "SIGBUS"])
+def test_a_fatal_signal_sends_the_disable_frames_before_the_daemon_dies(rig, python_can_bus, sig):
+    rig.start_sim()
+    rig.start_daemon()
+    _moving(rig)
+    _drain(python_can_bus)
+    t_request = time.time()
+    rig.daemon.send_signal(getattr(signal, sig))
+    frames = _capture_until_exit(python_can_bus, rig.daemon)
+    rig.daemon.communicate(timeout=20)
+    assert rig.daemon.returncode == -getattr(signal, sig), "it dies of the signal it got"
+    commands, disabled = _commands_before_disable(frames, t_request)
+    assert disabled, f"no exit-motor-mode frame after {sig}"
+    assert commands <= MAX_COMMANDS_AFTER_REQUEST
+    assert not any(m["enabled"] for m in _sim_motors(rig))
+
+
+def test_a_start_up_failure_after_enable_disables_the_drive(rig, python_can_bus):
+    # --socket bypasses the config's path check: binding fails after the drive was enabled.
+    rig.start_sim()
+    config = rig.write_config()
+    too_long = "/tmp/" + "s" * 200 + ".sock"
+    _drain(python_can_bus)
+    proc = subprocess.run([tool_path("servoloopd"), "--config", str(config), "--socket", too_long],
+                          capture_output=True, text=True, timeout=30)
+    assert proc.returncode == 3, proc.stdout + proc.stderr
+    frames = []
+    while (msg := python_can_bus.recv(timeout=0.2)) is not None:
+        if msg.arbitration_id == 1:
+            frames.append(bytes(msg.data))
+    assert ENTER_MOTOR_MODE in frames, "the drive was enabled"
+    assert EXIT_MOTOR_MODE in frames[frames.index(ENTER_MOTOR_MODE):], "and disabled before the daemon exited"
+    assert not any(m["enabled"] for m in _sim_motors(rig))
