@@ -8,6 +8,7 @@
 #include <string_view>
 
 #include "servoloop/can/bus.hpp"
+#include "servoloop/core/joint.hpp"
 
 namespace servoloop::rt {
 
