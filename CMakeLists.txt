@@ -45,7 +45,7 @@ add_library(servoloop::servoloop ALIAS servoloop)
 target_link_libraries(servoloop INTERFACE ${SERVOLOOP_AREAS})
 
 # --- daemon assembly (config, control socket, telemetry): apps and bindings ---------------
-servoloop_area(daemon DEPS rt sim drivers dynamics control lti can core)
+servoloop_area(daemon DEPS rt drivers dynamics control lti can core)
 # toml++ header-only: the wheel and the executables then need no libtomlplusplus.so at run time.
 get_target_property(SERVOLOOP_TOML_INCLUDE tomlplusplus::tomlplusplus INTERFACE_INCLUDE_DIRECTORIES)
 target_include_directories(servoloop_daemon SYSTEM PRIVATE ${SERVOLOOP_TOML_INCLUDE})
@@ -56,7 +56,7 @@ if(SERVOLOOP_BUILD_APPS)
   add_executable(servoloopd cpp/apps/servoloopd/main.cpp)
   target_link_libraries(servoloopd PRIVATE servoloop_daemon)
   add_executable(servoloop-sim cpp/apps/servoloop-sim/main.cpp)
-  target_link_libraries(servoloop-sim PRIVATE servoloop_daemon)
+  target_link_libraries(servoloop-sim PRIVATE servoloop_sim)
   servoloop_warnings(servoloopd)
   servoloop_warnings(servoloop-sim)
 endif()

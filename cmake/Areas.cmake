@@ -1,10 +1,16 @@
 # servoloop_area(NAME [DEPS area...]): target servoloop_NAME from cpp/src/NAME/*.cpp (a static
 # library, or an interface library while the area is header-only), linked to the areas it uses.
+# DEPS are exactly the areas whose headers the area includes: the ctest test area_deps
+# (cmake/check_area_deps.cmake) fails otherwise, so the declared graph is the real one.
 set(SERVOLOOP_AREAS "")
+set_property(GLOBAL PROPERTY SERVOLOOP_AREA_DECLARATIONS "")
 function(servoloop_area name)
   cmake_parse_arguments(ARG "" "" "DEPS" ${ARGN})
   file(GLOB sources CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/cpp/src/${name}/*.cpp)
   set(target servoloop_${name})
+  # name:dep,dep,... for the dependency check; '|' and ',' survive add_test's argument lists.
+  string(REPLACE ";" "," dep_list "${ARG_DEPS}")
+  set_property(GLOBAL APPEND_STRING PROPERTY SERVOLOOP_AREA_DECLARATIONS "|${name}:${dep_list}")
   set(deps "")
   foreach(dep ${ARG_DEPS})
     list(APPEND deps servoloop_${dep})

@@ -19,7 +19,7 @@ foreach(area_dir ${SERVOLOOP_TEST_AREAS})
       # tests/cpp/system/ tests several areas together: it links the whole assembly.
       set(area_lib servoloop_${area})
       if(NOT TARGET ${area_lib})
-        set(area_lib servoloop_daemon)
+        set(area_lib servoloop_daemon servoloop)
       endif()
       target_link_libraries(test_${area} PRIVATE ${area_lib} servoloop_test_support GTest::gtest_main
                             nlohmann_json::nlohmann_json)
@@ -29,3 +29,10 @@ foreach(area_dir ${SERVOLOOP_TEST_AREAS})
     endif()
   endif()
 endforeach()
+
+# The areas' declared DEPS are the areas they include, no more, no fewer (cmake/Areas.cmake).
+get_property(SERVOLOOP_AREA_DECLARATIONS GLOBAL PROPERTY SERVOLOOP_AREA_DECLARATIONS)
+add_test(NAME area_deps
+         COMMAND ${CMAKE_COMMAND} -DSOURCE_DIR=${PROJECT_SOURCE_DIR} -DAREAS=${SERVOLOOP_AREA_DECLARATIONS}
+                 -P ${PROJECT_SOURCE_DIR}/cmake/check_area_deps.cmake)
+set_tests_properties(area_deps PROPERTIES LABELS "cpp")
