@@ -23,17 +23,20 @@ TEST(Seqlock, StoreThenLoadAndVersion) {
 
 TEST(Seqlock, ReadersNeverSeeTornValues) {
   servoloop::Seqlock<Pair> box(Pair{0, ~0ULL, {}});
-  std::atomic<bool> done{false};
+  std::atomic<bool> reading{false}, done{false};
   std::thread writer([&] {
+    // On a loaded machine the writer could otherwise finish before the reader ran at all.
+    while (!reading) std::this_thread::yield();
     for (std::uint64_t i = 1; i < 100000; ++i) box.store({i, ~i, {}});
     done = true;
   });
   std::uint64_t reads = 0;
-  while (!done) {
+  reading = true;
+  do {
     const Pair p = box.load();
     ASSERT_EQ(p.b, ~p.a);
     ++reads;
-  }
+  } while (!done);
   writer.join();
   EXPECT_GT(reads, 0u);
   EXPECT_EQ(box.load().a, 99999u);
