@@ -20,6 +20,7 @@ endif()
 include(GNUInstallDirs)
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
+include(cmake/EigenChecks.cmake)
 
 # --- the library: one static library per area (cpp/src/<area>/*.cpp), so that an area builds
 # and tests on its own; servoloop::servoloop is all of them except the daemon assembly.
@@ -28,6 +29,7 @@ servoloop_area(core)
 servoloop_area(can DEPS core)
 servoloop_area(control DEPS core)
 servoloop_area(lti DEPS core)
+servoloop_eigen_checks(servoloop_lti)
 if(SERVOLOOP_SANITIZE)
   # Sanitizer jobs reach the lti code only through the daemon's tests (the lti tests themselves
   # are long there): at -O0 its Eigen-heavy design code compiles in a fraction of the -O1 time.

@@ -5,6 +5,10 @@ include(GoogleTest)
 add_library(servoloop_test_support OBJECT support/alloc_counter.cpp)
 target_include_directories(servoloop_test_support PUBLIC support)
 target_link_libraries(servoloop_test_support PUBLIC servoloop_core GTest::gtest)
+# eigen_assert that counts (for test binaries built with servoloop_eigen_checks but no lti).
+add_library(servoloop_test_eigen_counter OBJECT support/eigen_assert_counter.cpp)
+target_include_directories(servoloop_test_eigen_counter PUBLIC support)
+servoloop_warnings(servoloop_test_eigen_counter)
 
 file(GLOB SERVOLOOP_TEST_AREAS LIST_DIRECTORIES true ${CMAKE_CURRENT_SOURCE_DIR}/*)
 foreach(area_dir ${SERVOLOOP_TEST_AREAS})
@@ -25,6 +29,15 @@ foreach(area_dir ${SERVOLOOP_TEST_AREAS})
                             nlohmann_json::nlohmann_json)
       target_compile_definitions(test_${area} PRIVATE SERVOLOOP_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data")
       servoloop_warnings(test_${area})
+      # Eigen's allocation check and live assertions, for the whole binary (cmake/EigenChecks.cmake):
+      # lti as its library is built (a failed assertion aborts), control and dynamics for their
+      # allocation tests (*_alloc.cpp), where a failed assertion is counted.
+      if(area STREQUAL "lti")
+        servoloop_eigen_checks(test_${area})
+      elseif(area STREQUAL "control" OR area STREQUAL "dynamics")
+        servoloop_eigen_checks(test_${area})
+        target_link_libraries(test_${area} PRIVATE servoloop_test_eigen_counter)
+      endif()
       gtest_discover_tests(test_${area} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS "cpp;${area}")
     endif()
   endif()

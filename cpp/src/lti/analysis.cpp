@@ -1,7 +1,4 @@
-#include "lti/eigen_config.hpp"
-// clang-format off
 #include "servoloop/lti/analysis.hpp"
-// clang-format on
 
 #include <Eigen/Dense>
 #include <algorithm>

@@ -1,7 +1,4 @@
-#include "lti/eigen_config.hpp"
-// clang-format off
 #include "servoloop/lti/state_space.hpp"
-// clang-format on
 
 #include <Eigen/Dense>
 #include <cmath>
@@ -113,11 +110,13 @@ Vector feedforward(const StateSpace& sys, const Vector& x_d) {
 
 }  // namespace servoloop::lti
 
-namespace servoloop::lti::detail {
+// The lti library's eigen_assert (cpp/src/core/eigen_checks.hpp): a failed check is a bug in the
+// caller's sizes or a forbidden allocation; say where and stop.
+namespace servoloop::detail {
 
 void eigen_assert_failed(const char* condition, const char* file, int line) noexcept {
   std::fprintf(stderr, "servoloop lti: Eigen assertion failed: %s (%s:%d)\n", condition, file, line);
   std::abort();
 }
 
-}  // namespace servoloop::lti::detail
+}  // namespace servoloop::detail

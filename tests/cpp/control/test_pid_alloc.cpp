@@ -1,25 +1,17 @@
 // A 12-axis Pid with every option switched on allocates nothing in update(), set_gains(),
 // set_manual()/set_auto() or reset(): counted by the malloc/new interposer (which sees the
 // library's code too) and, for the Eigen code compiled here, by EIGEN_RUNTIME_NO_MALLOC with
-// an eigen_assert that records instead of being compiled out in Release builds.
-#include <cstdint>
-
-namespace {
-std::uint64_t g_eigen_violations = 0;
-}  // namespace
-#define EIGEN_RUNTIME_NO_MALLOC
-#define eigen_assert(x)               \
-  do {                                \
-    if (!(x)) ++g_eigen_violations;   \
-  } while (false)
-
+// an eigen_assert that counts instead of being compiled out in Release builds (both set for
+// this whole test binary by CMake: cpp/src/core/eigen_checks.hpp).
 #include <gtest/gtest.h>
 
 #include <Eigen/Core>
 #include <cmath>
+#include <cstdint>
 #include <limits>
 
 #include "alloc_counter.hpp"
+#include "eigen_assert_counter.hpp"
 #include "servoloop/control/pid.hpp"
 #include "servoloop/control/pid_controller.hpp"
 
@@ -54,12 +46,12 @@ PidParams everything_on() {
 
 TEST(PidAlloc, EigenMallocCheckIsLive) {
   // Negative control: the Eigen check must fire here, or the zero below would prove nothing.
-  const std::uint64_t before = g_eigen_violations;
+  const std::uint64_t before = servoloop::test::eigen_assert_failures();
   Eigen::internal::set_is_malloc_allowed(false);
   Eigen::VectorXd v(kAxes);
   Eigen::internal::set_is_malloc_allowed(true);
   v.setZero();
-  EXPECT_GT(g_eigen_violations, before);
+  EXPECT_GT(servoloop::test::eigen_assert_failures(), before);
   if (!servoloop::test::malloc_is_counted()) {
     GTEST_SKIP() << "sanitizer build: malloc is not interposed (operator new still is)";
   }
@@ -76,7 +68,7 @@ TEST(PidAlloc, TwelveAxisUpdateAllocatesNothing) {
   const Eigen::VectorXd kp = 1.5 * pid.params().kp, ki = pid.params().ki, kd = pid.params().kd;
   Eigen::VectorXd u_manual = Eigen::VectorXd::Constant(kAxes, 0.3);
   double checksum = 0.0;
-  const std::uint64_t eigen_before = g_eigen_violations;
+  const std::uint64_t eigen_before = servoloop::test::eigen_assert_failures();
   {
     servoloop::test::AllocationGuard guard;
     Eigen::internal::set_is_malloc_allowed(false);
@@ -97,7 +89,7 @@ TEST(PidAlloc, TwelveAxisUpdateAllocatesNothing) {
     Eigen::internal::set_is_malloc_allowed(true);
     EXPECT_EQ(guard.count(), 0u);
   }
-  EXPECT_EQ(g_eigen_violations, eigen_before);
+  EXPECT_EQ(servoloop::test::eigen_assert_failures(), eigen_before);
   EXPECT_TRUE(std::isfinite(checksum));
   EXPECT_TRUE(pid.fault());
 }

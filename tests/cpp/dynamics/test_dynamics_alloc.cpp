@@ -1,22 +1,14 @@
 // Every per-cycle call of the dynamics area allocates nothing: counted by the malloc/new
 // interposer (which sees the library's code) and, for the Eigen code compiled here, by
-// EIGEN_RUNTIME_NO_MALLOC with an eigen_assert that records instead of vanishing in Release.
-#include <cstdint>
-
-namespace {
-std::uint64_t g_eigen_violations = 0;
-}  // namespace
-#define EIGEN_RUNTIME_NO_MALLOC
-#define eigen_assert(x)             \
-  do {                              \
-    if (!(x)) ++g_eigen_violations; \
-  } while (false)
-
+// EIGEN_RUNTIME_NO_MALLOC with an eigen_assert that counts instead of vanishing in Release (both
+// set for this whole test binary by CMake: cpp/src/core/eigen_checks.hpp).
 #include <gtest/gtest.h>
 
 #include <array>
+#include <cstdint>
 
 #include "alloc_counter.hpp"
+#include "eigen_assert_counter.hpp"
 #include "servoloop/dynamics/feedback_linearization.hpp"
 #include "servoloop/dynamics/joint_controllers.hpp"
 #include "servoloop/dynamics/rigid_body_dynamics.hpp"
@@ -33,13 +25,13 @@ struct NoMalloc {
 };
 
 TEST(DynamicsAlloc, CheckIsLive) {
-  const std::uint64_t before = g_eigen_violations;
+  const std::uint64_t before = servoloop::test::eigen_assert_failures();
   {
     NoMalloc guard;
     Vec v(6);
     v.setZero();
   }
-  EXPECT_GT(g_eigen_violations, before);
+  EXPECT_GT(servoloop::test::eigen_assert_failures(), before);
   if (!servoloop::test::malloc_is_counted()) GTEST_SKIP() << "sanitizer build: malloc not interposed";
   AllocationGuard g;
   Data d(Model::from_urdf_file(std::string(SERVOLOOP_TEST_DATA) + "/urdf/mixed6.urdf"));
@@ -71,7 +63,7 @@ TEST(DynamicsAlloc, AlgorithmsAndControllersAllocateNothing) {
   const Eigen::Vector2d v(1.0, -1.0);
   fl.update(x, v);  // warm-up: the first SVD may set up internal state
   double sink = 0.0;
-  const std::uint64_t eigen_before = g_eigen_violations;
+  const std::uint64_t eigen_before = servoloop::test::eigen_assert_failures();
   AllocationGuard guard;
   {
     NoMalloc no_malloc;
@@ -92,7 +84,7 @@ TEST(DynamicsAlloc, AlgorithmsAndControllersAllocateNothing) {
     }
   }
   EXPECT_EQ(guard.count(), 0u);
-  EXPECT_EQ(g_eigen_violations, eigen_before);
+  EXPECT_EQ(servoloop::test::eigen_assert_failures(), eigen_before);
   EXPECT_EQ(fl.status(), LinearizationStatus::kOk);
   EXPECT_TRUE(std::isfinite(sink));
 }

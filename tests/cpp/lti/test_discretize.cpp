@@ -1,7 +1,4 @@
-#include "lti/eigen_config.hpp"
-// clang-format off
 #include "servoloop/lti/discretize.hpp"
-// clang-format on
 
 #include <gtest/gtest.h>
 
