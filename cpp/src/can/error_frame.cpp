@@ -3,22 +3,7 @@
 #include <cerrno>
 #include <cstring>
 
-#include "servoloop/core/error.hpp"
-
 namespace servoloop::can {
-
-std::string_view to_string(BusState s) noexcept {
-  switch (s) {
-    case BusState::kOk: return "ok";
-    case BusState::kWarning: return "warning";
-    case BusState::kPassive: return "passive";
-    case BusState::kBusOff: return "bus_off";
-    case BusState::kDown: return "down";
-  }
-  return "unknown";
-}
-
-void Bus::reopen() { throw CanError("this bus cannot be reopened (only SocketCanBus and decorators of it can)"); }
 
 std::optional<CanErrorInfo> decode_error_frame(const Frame& frame) noexcept {
   if (!frame.error || frame.fd || frame.len > kErrorFrameLength) return std::nullopt;

@@ -5,7 +5,7 @@
 #include <string>
 #include <utility>
 
-#include "trajectory_checks.hpp"
+#include "checks.hpp"
 
 namespace servoloop::control {
 namespace {

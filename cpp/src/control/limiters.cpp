@@ -4,7 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "trajectory_checks.hpp"
+#include "checks.hpp"
 
 namespace servoloop::control {
 

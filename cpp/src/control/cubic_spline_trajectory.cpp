@@ -4,7 +4,7 @@
 #include <string>
 
 #include "servoloop/control/cubic_spline_trajectory.hpp"
-#include "trajectory_checks.hpp"
+#include "checks.hpp"
 
 namespace servoloop::control {
 namespace {

@@ -3,7 +3,7 @@
 #include <cmath>
 
 #include "servoloop/control/jerk_limited_filter.hpp"
-#include "trajectory_checks.hpp"
+#include "checks.hpp"
 
 namespace servoloop::control {
 
