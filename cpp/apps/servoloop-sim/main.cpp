@@ -38,6 +38,7 @@
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
 #include "servoloop/dynamics/model.hpp"
+#include "servoloop/sim/mit_spec.hpp"
 #include "servoloop/sim/robot_plant.hpp"
 #include "servoloop/sim/sim_config.hpp"
 #include "servoloop/sim/sim_runner.hpp"

@@ -7,9 +7,9 @@
 #include <optional>
 
 #include "servoloop/core/error.hpp"
-#include "servoloop/sim/simulated_cia402_drive.hpp"
-#include "servoloop/sim/simulated_mit_drive.hpp"
-#include "servoloop/sim/simulated_odrive_axis.hpp"
+#include "servoloop/sim/cia402_spec.hpp"
+#include "servoloop/sim/mit_spec.hpp"
+#include "servoloop/sim/odrive_spec.hpp"
 #include "json_fields.hpp"
 #include "spec_options.hpp"
 

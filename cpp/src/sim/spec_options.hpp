@@ -7,7 +7,7 @@
 #include <utility>
 #include <vector>
 
-#include "servoloop/sim/sim_config.hpp"
+#include "servoloop/sim/motor_spec.hpp"
 
 namespace servoloop::sim {
 

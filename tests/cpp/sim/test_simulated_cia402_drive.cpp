@@ -18,6 +18,7 @@
 #include "servoloop/drivers/canopen_master.hpp"
 #include "servoloop/drivers/canopen_sdo_client.hpp"
 #include "servoloop/drivers/cia402_drive.hpp"
+#include "servoloop/sim/cia402_spec.hpp"
 #include "servoloop/sim/sim_config.hpp"
 #include "servoloop/sim/simulated_cia402_drive.hpp"
 

@@ -14,6 +14,7 @@
 #include "servoloop/can/virtual_bus.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/drivers/odrive_drive.hpp"
+#include "servoloop/sim/odrive_spec.hpp"
 #include "servoloop/sim/sim_config.hpp"
 #include "servoloop/sim/simulated_odrive_axis.hpp"
 

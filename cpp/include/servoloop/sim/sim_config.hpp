@@ -2,37 +2,16 @@
 // Setup-time helpers of servoloop-sim, kept in the library so they are unit tested: parsing a
 // "--motor protocol=mit,id=1,model=AK80-6,..." spec, building the simulated drive it names, and
 // writing the drives' state as one JSON line.
-#include <cstdint>
 #include <memory>
-#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
-#include <utility>
-#include <vector>
 
-#include "servoloop/sim/dc_motor.hpp"
+#include "servoloop/sim/motor_spec.hpp"
 #include "servoloop/sim/sim_runner.hpp"
 #include "servoloop/sim/simulated_drive.hpp"
 
 namespace servoloop::sim {
-
-/// Protocol simulated when a motor spec names none.
-inline constexpr std::string_view kDefaultSimProtocol = "mit";
-
-/// One simulated motor as given on the command line: the keys every protocol shares, and the
-/// protocol's own keys, which its factory reads (see SpecOptions in cpp/src/sim/spec_options.hpp).
-struct MotorSpec {
-  std::string text;                            ///< the spec as given (for messages)
-  std::string protocol{kDefaultSimProtocol};   ///< "mit", "odrive", "cia402"
-  std::string bus;                             ///< interface it answers on; empty = servoloop-sim's --bus
-  std::uint32_t node_id = 0;                   ///< node id; the protocol checks its range
-  std::string model;                           ///< drive model; empty = the protocol's default
-  DcMotorParams motor{};                       ///< plant (defaults in docs/simulator.md)
-  std::optional<double> torque_limit_nm;       ///< plant torque limit [N m]; none = the protocol's default
-  double position_rad = 0.0;                   ///< initial joint position [rad]
-  std::vector<std::pair<std::string, std::string>> options;  ///< protocol-specific key=value, in order
-};
 
 /// Parse "[protocol=P,][bus=IFACE,]id=N[,model=M][,inertia=..][,gear=..][,load_inertia=..]
 /// [,viscous=..][,coulomb=..][,torque_limit=..][,position=..][,protocol keys...]". Unknown

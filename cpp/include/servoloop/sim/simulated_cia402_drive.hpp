@@ -9,7 +9,6 @@
 #include <array>
 #include <cstddef>
 #include <cstdint>
-#include <memory>
 #include <optional>
 #include <span>
 #include <string>
@@ -71,16 +70,6 @@ struct SimulatedCia402DriveCounters {
   std::uint64_t faults = 0;        ///< faults raised
   std::uint64_t timeouts = 0;      ///< command timeouts
 };
-
-struct MotorSpec;
-
-/// The CiA 402-specific keys of a servoloop-sim --motor spec (besides the common ones).
-inline constexpr std::string_view kSimCia402Keys =
-    "increments, rated_torque_mnm, max_torque, heartbeat_ms, following_error, timeout_ms, kp, kd, kv "
-    "(id 1..127; gear from the common key)";
-
-/// Build a simulated CiA 402 drive from a spec (protocol=cia402). Throws ConfigError naming a bad key.
-std::unique_ptr<SimulatedDrive> make_simulated_cia402(const MotorSpec& spec);
 
 class SimulatedCia402Drive final : public SimulatedDrive {
  public:

@@ -5,7 +5,6 @@
 // every sub-step while in motor mode, and cuts torque when commands stop for longer than its
 // timeout. handle() and step() are noexcept and allocation-free.
 #include <cstdint>
-#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -45,21 +44,6 @@ struct SimulatedMitDriveCounters {
   std::uint64_t zeros = 0;       ///< set-zero frames
   std::uint64_t timeouts = 0;    ///< times the command timeout cut the torque
 };
-
-struct MotorSpec;
-
-/// Model simulated when a protocol=mit spec names none.
-inline constexpr std::string_view kDefaultSimMitModel = "AK80-6";
-
-/// The MIT-specific keys of a servoloop-sim --motor spec (besides the common ones).
-inline constexpr std::string_view kSimMitKeys = "timeout_ms, reply_id, reply_len, temperature (model: a name from drivers::mit::known_models(), default AK80-6)";
-
-/// Build a simulated MIT drive from a spec (protocol=mit). Throws ConfigError naming a bad key.
-std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec);
-
-/// The same drive moving joint `joint` of `robot` (which must outlive it) instead of the spec's
-/// own DcMotor (whose keys are then ignored).
-std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec, RobotPlant& robot, std::size_t joint);
 
 class SimulatedMitDrive final : public SimulatedDrive {
  public:

@@ -8,7 +8,6 @@
 // turns = joint rad * gear_ratio / 2 pi, N m at the motor = joint N m / gear_ratio.
 // handle() and step() are noexcept and allocation-free. See docs/protocols/odrive.md.
 #include <cstdint>
-#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -55,16 +54,6 @@ struct SimulatedOdriveCounters {
   std::uint64_t clears = 0;          ///< Clear_Errors frames
   std::uint64_t reboots = 0;         ///< Reboot frames (action 0)
 };
-
-struct MotorSpec;
-
-/// The ODrive-specific keys of a servoloop-sim --motor spec (besides the common ones).
-inline constexpr std::string_view kSimOdriveKeys =
-    "heartbeat_ms, encoder_ms, torques_ms, watchdog_ms, pos_gain, vel_gain, vel_integrator_gain, vel_limit, "
-    "current_limit, kt, bus_voltage";
-
-/// Build a simulated ODrive axis from a spec (protocol=odrive). Throws ConfigError naming a bad key.
-std::unique_ptr<SimulatedDrive> make_simulated_odrive(const MotorSpec& spec);
 
 class SimulatedOdriveAxis final : public SimulatedDrive {
  public:
