@@ -1,0 +1,130 @@
+// SimulatedCia402Drive's CiA 402 state machine (controlword, faults, statusword) and its CSP /
+// CSV / CST control laws.
+#include "servoloop/sim/simulated_cia402_drive.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "simulated_cia402_objects.hpp"
+
+namespace servoloop::sim {
+
+namespace c402 = drivers::cia402;
+namespace od = drivers::cia402::od;
+using c402::State;
+using namespace cia402_detail;
+
+// ---- state machine and control laws --------------------------------------------------------------
+
+void SimulatedCia402Drive::enter(State s) noexcept {
+  if (s == State::kOperationEnabled && state_ != State::kOperationEnabled) {
+    // Start from where the joint is, so a stale target never makes it jump.
+    set(od::kTargetPosition, 0, get(od::kPositionActual));
+    since_rpdo_s_ = 0.0;
+    following_error_s_ = 0.0;
+    timed_out_ = false;
+  }
+  state_ = s;
+  set(od::kStatusword, 0, statusword());
+}
+
+void SimulatedCia402Drive::on_controlword(std::uint16_t cw) noexcept {
+  const bool reset_edge = (cw & c402::cw::kFaultReset) != 0 && (last_controlword_ & c402::cw::kFaultReset) == 0;
+  last_controlword_ = cw;
+  using C = c402::Command;
+  const C c = c402::decode_command(cw);
+  switch (state_) {
+    case State::kFault:
+      if (reset_edge) {
+        set(od::kErrorCode, 0, 0);
+        set(kErrorRegister, 0, 0);
+        set(kCia402InjectFaultIndex, 0, 0);
+        send_emcy(0x0000);  // error reset
+        enter(State::kSwitchOnDisabled);
+      }
+      break;
+    case State::kSwitchOnDisabled:
+      if (c == C::kShutdown) enter(State::kReadyToSwitchOn);
+      break;
+    case State::kReadyToSwitchOn:
+      if (c == C::kSwitchOn) enter(State::kSwitchedOn);
+      if (c == C::kEnableOperation) enter(State::kOperationEnabled);  // transitions 3 + 4 at once
+      if (c == C::kDisableVoltage || c == C::kQuickStop) enter(State::kSwitchOnDisabled);
+      break;
+    case State::kSwitchedOn:
+      if (c == C::kEnableOperation) enter(State::kOperationEnabled);
+      if (c == C::kShutdown) enter(State::kReadyToSwitchOn);
+      if (c == C::kDisableVoltage || c == C::kQuickStop) enter(State::kSwitchOnDisabled);
+      break;
+    case State::kOperationEnabled:
+      if (c == C::kSwitchOn) enter(State::kSwitchedOn);
+      if (c == C::kShutdown) enter(State::kReadyToSwitchOn);
+      if (c == C::kDisableVoltage) enter(State::kSwitchOnDisabled);
+      if (c == C::kQuickStop) enter(State::kQuickStopActive);
+      break;
+    case State::kQuickStopActive:
+      if (c == C::kDisableVoltage) enter(State::kSwitchOnDisabled);
+      if (c == C::kEnableOperation) enter(State::kOperationEnabled);
+      break;
+    case State::kNotReadyToSwitchOn:
+    case State::kFaultReactionActive: break;  // these leave by themselves
+  }
+}
+
+void SimulatedCia402Drive::raise_fault(std::uint16_t code, std::uint8_t register_bits) noexcept {
+  if (state_ == State::kFault || state_ == State::kFaultReactionActive) return;
+  ++counters_.faults;
+  set(od::kErrorCode, 0, code);
+  set(kErrorRegister, 0, kRegisterGeneric | register_bits);
+  enter(State::kFaultReactionActive);
+  send_emcy(code);
+}
+
+std::uint16_t SimulatedCia402Drive::statusword() const noexcept {
+  std::uint16_t s = static_cast<std::uint16_t>(c402::encode_state(state_) | c402::sw::kRemote);
+  if (state_ == State::kOperationEnabled && following_error_s_ > 0.0) s |= c402::sw::kFollowingError;
+  return s;
+}
+
+double SimulatedCia402Drive::control_torque(double dt_s) noexcept {
+  const double v = velocity_rad_s();
+  if (state_ == State::kQuickStopActive) return -params_.kd_nm_s_per_rad * v;  // brake to standstill
+  if (state_ != State::kOperationEnabled) return 0.0;
+  const auto& s = scaling_;
+  const double t_ff = s.torque_from_drive(static_cast<std::int16_t>(get_signed(od::kTorqueOffset)));
+  double tau = 0.0;
+  switch (c402::decode_mode(static_cast<std::int8_t>(get(od::kModesDisplay))).value_or(c402::Mode::kCyclicSyncTorque)) {
+    case c402::Mode::kCyclicSyncPosition: {
+      const std::int32_t target = get_signed(od::kTargetPosition);
+      const double v_ff = s.velocity_from_drive(get_signed(od::kVelocityOffset));
+      tau = params_.kp_nm_per_rad * (s.position_from_drive(target) - position_rad()) +
+            params_.kd_nm_s_per_rad * (v_ff - v) + t_ff;
+      const std::uint32_t window = get(od::kFollowingErrorWindow);
+      const double error = std::abs(static_cast<double>(target) - static_cast<double>(get_signed(od::kPositionActual)));
+      following_error_s_ = (window != kFollowingErrorOff && error > window) ? following_error_s_ + dt_s : 0.0;
+      if (following_error_s_ * 1000.0 > static_cast<double>(get(od::kFollowingErrorTimeout))) {
+        raise_fault(kEmcyFollowingError, kRegisterProfile);
+        return 0.0;
+      }
+      break;
+    }
+    case c402::Mode::kCyclicSyncVelocity:
+      tau = params_.kv_nm_s_per_rad * (s.velocity_from_drive(get_signed(od::kTargetVelocity)) - v) + t_ff;
+      break;
+    case c402::Mode::kCyclicSyncTorque:
+      tau = s.torque_from_drive(static_cast<std::int16_t>(get_signed(od::kTargetTorque))) + t_ff;
+      break;
+  }
+  const double limit = s.torque_from_drive(static_cast<std::int16_t>(get(od::kMaxTorque)));
+  return std::clamp(tau, -limit, limit);
+}
+
+void SimulatedCia402Drive::update_actuals() noexcept {
+  const auto& s = scaling_;
+  set(od::kPositionActual, 0, static_cast<std::uint32_t>(s.position_to_drive(position_rad())));
+  set(od::kVelocityActual, 0, static_cast<std::uint32_t>(s.velocity_to_drive(velocity_rad_s())));
+  set(od::kTorqueActual, 0, static_cast<std::uint16_t>(s.torque_to_drive(torque_nm())));
+  set(od::kStatusword, 0, statusword());
+}
+
+}  // namespace servoloop::sim
