@@ -16,7 +16,6 @@
 #include <algorithm>
 #include <atomic>
 #include <cerrno>
-#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <condition_variable>
@@ -36,6 +35,7 @@
 
 #include "servoloop/can/socketcan_bus.hpp"
 #include "servoloop/core/error.hpp"
+#include "servoloop/core/parse_number.hpp"
 #include "servoloop/core/time.hpp"
 #include "servoloop/dynamics/model.hpp"
 #include "servoloop/sim/mit_spec.hpp"
@@ -45,6 +45,8 @@
 
 namespace {
 
+using servoloop::parse_double;
+using servoloop::parse_integer;
 using servoloop::sim::BusReport;
 using servoloop::sim::MotorSpec;
 
@@ -99,20 +101,6 @@ struct Options {
   std::string state_file;
   bool verbose = false;
 };
-
-std::optional<double> parse_double(std::string_view s) {
-  double v = 0.0;
-  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (s.empty() || ec != std::errc{} || end != s.data() + s.size() || !std::isfinite(v)) return std::nullopt;
-  return v;
-}
-
-std::optional<long long> parse_int(std::string_view s) {
-  long long v = 0;
-  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (s.empty() || ec != std::errc{} || end != s.data() + s.size()) return std::nullopt;
-  return v;
-}
 
 constexpr std::string_view kRobotKeys = "urdf, ids, bus, gravity, viscous, model";
 
@@ -235,7 +223,7 @@ Options parse_args(int argc, char** argv) {
       o.robots.push_back(parse_robot_spec(take()));
     } else if (arg == "--substep-us") {
       const auto v = take();
-      const auto us = parse_int(v);
+      const auto us = parse_integer(v);
       if (!us || *us < 10 || *us > 10'000) {
         throw UsageError("--substep-us: '" + std::string(v) + "' is invalid (accepted: integer 10..10000 microseconds)");
       }

@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "servoloop/core/error.hpp"
+#include "servoloop/core/parse_number.hpp"
 #include "servoloop/core/time.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/daemon/control_server.hpp"
@@ -53,9 +54,9 @@ Args parse_args(int argc, char** argv) {
     else if (arg == "--csv") a.csv = value();
     else if (arg == "--enable-timeout-ms") {
       const std::string v = value();
-      char* end = nullptr;
-      a.enable_timeout_ms = std::strtol(v.c_str(), &end, 10);
-      if (end == v.c_str() || *end != '\0' || a.enable_timeout_ms <= 0) usage_error("--enable-timeout-ms needs a positive integer, got '" + v + "'");
+      const auto ms = servoloop::parse_integer(v);
+      if (!ms || *ms <= 0) usage_error("--enable-timeout-ms needs a positive integer, got '" + v + "'");
+      a.enable_timeout_ms = *ms;
     } else if (arg == "--check") a.check = true;
     else if (arg == "--help" || arg == "-h") {
       std::cout << kUsage;

@@ -1,12 +1,10 @@
 #include "servoloop/sim/sim_config.hpp"
 
 #include <array>
-#include <charconv>
-#include <cmath>
 #include <cstdio>
-#include <optional>
 
 #include "servoloop/core/error.hpp"
+#include "servoloop/core/parse_number.hpp"
 #include "servoloop/sim/cia402_spec.hpp"
 #include "servoloop/sim/mit_spec.hpp"
 #include "servoloop/sim/odrive_spec.hpp"
@@ -61,31 +59,12 @@ std::string protocol_names() {
                     " is invalid (accepted: " + std::string(accepted) + ")");
 }
 
-std::optional<double> to_double(std::string_view s) {
-  double v = 0.0;
-  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v);
-  if (s.empty() || ec != std::errc{} || end != s.data() + s.size() || !std::isfinite(v)) return std::nullopt;
-  return v;
-}
-
-std::optional<long long> to_int(std::string_view s) {
-  long long v = 0;
-  int base = 10;
-  if (s.size() > 2 && s[0] == '0' && (s[1] == 'x' || s[1] == 'X')) {
-    s.remove_prefix(2);
-    base = 16;
-  }
-  const auto [end, ec] = std::from_chars(s.data(), s.data() + s.size(), v, base);
-  if (s.empty() || ec != std::errc{} || end != s.data() + s.size()) return std::nullopt;
-  return v;
-}
-
 struct Parser {
   MotorSpec& out;
   bool have_id = false;
 
   double number(std::string_view key, std::string_view value, double lo, std::string_view accepted) const {
-    const auto v = to_double(value);
+    const auto v = parse_double(value);
     if (!v || *v < lo) bad(out.text, key, value, accepted);
     return *v;
   }
@@ -99,7 +78,7 @@ struct Parser {
       if (value.empty()) bad(out.text, key, value, "a SocketCAN interface name, e.g. vcan1");
       out.bus = std::string(value);
     } else if (key == "id") {
-      const auto v = to_int(value);
+      const auto v = parse_integer(value, IntegerSyntax::kDecimalOrHex);
       if (!v || *v < 0 || *v > can::kMaxStandardId) bad(out.text, key, value, "integer (the protocol sets the range)");
       out.node_id = static_cast<std::uint32_t>(*v);
       have_id = true;

@@ -1,10 +1,9 @@
 #include "spec_options.hpp"
 
 #include <algorithm>
-#include <charconv>
-#include <cmath>
 
 #include "servoloop/core/error.hpp"
+#include "servoloop/core/parse_number.hpp"
 
 namespace servoloop::sim {
 
@@ -29,28 +28,18 @@ void SpecOptions::bad(std::string_view key, std::string_view value, std::string_
 double SpecOptions::number(std::string_view key, double fallback, double lo, double hi, std::string_view accepted) {
   const std::string* s = find(key);
   if (!s) return fallback;
-  double v = 0.0;
-  const auto [end, ec] = std::from_chars(s->data(), s->data() + s->size(), v);
-  if (s->empty() || ec != std::errc{} || end != s->data() + s->size() || !std::isfinite(v) || v < lo || v > hi) {
-    bad(key, *s, accepted);
-  }
-  return v;
+  const auto v = parse_double(*s);
+  if (!v || *v < lo || *v > hi) bad(key, *s, accepted);
+  return *v;
 }
 
 long long SpecOptions::integer(std::string_view key, long long fallback, long long lo, long long hi,
                                std::string_view accepted) {
   const std::string* s = find(key);
   if (!s) return fallback;
-  std::string_view t = *s;
-  int base = 10;
-  if (t.size() > 2 && t[0] == '0' && (t[1] == 'x' || t[1] == 'X')) {
-    t.remove_prefix(2);
-    base = 16;
-  }
-  long long v = 0;
-  const auto [end, ec] = std::from_chars(t.data(), t.data() + t.size(), v, base);
-  if (t.empty() || ec != std::errc{} || end != t.data() + t.size() || v < lo || v > hi) bad(key, *s, accepted);
-  return v;
+  const auto v = parse_integer(*s, IntegerSyntax::kDecimalOrHex);
+  if (!v || *v < lo || *v > hi) bad(key, *s, accepted);
+  return *v;
 }
 
 std::string SpecOptions::text(std::string_view key, std::string fallback) {
