@@ -182,9 +182,9 @@ std::string_view nmt_state_name(NmtState state) noexcept {
   return "unknown";
 }
 
-void encode_sync(can::Frame& out) noexcept {
+void encode_sync(can::Frame& out, std::uint32_t cob_id) noexcept {
   out = can::Frame{};  // not Frame::classic: memcpy from an empty span's null pointer is UB
-  out.id = kSyncId;
+  out.id = cob_id;
 }
 
 bool is_sync(const can::Frame& f) noexcept {

@@ -243,7 +243,7 @@ void ControlLoop::write_bus(std::size_t b) noexcept {
     n += enable ? d.encode_enable(frames.subspan(n)) : d.encode_command(commands_[i], frames.subspan(n));
   }
   const LoopBusOptions& o = params_.buses[b];
-  if (o.send_sync) frames[n++] = can::Frame::classic(o.sync_id, {});
+  if (o.send_sync) drivers::canopen::encode_sync(frames[n++], o.sync_id);
   const std::size_t sent = buses_[b]->send_batch(frames.first(n));
   tx_frames_ += sent;
   tx_failed_ += n - sent;

@@ -9,6 +9,7 @@
 #include "alloc_counter.hpp"
 #include "servoloop/can/virtual_bus.hpp"
 #include "servoloop/core/error.hpp"
+#include "servoloop/drivers/canopen_codec.hpp"
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/drivers/mit_drive.hpp"
 #include "servoloop/rt/control_loop.hpp"
@@ -57,12 +58,13 @@ TEST(LoopSync, SyncFollowsTheCommandFramesOfItsBusEveryCycle) {
     EXPECT_EQ(frames[0].id, 1u);
     EXPECT_EQ(frames[1].id, 2u);
     EXPECT_TRUE(drivers::mit::decode_command(r.a.params().limits, frames[0].payload()).has_value());
-    EXPECT_EQ(frames[2].id, rt::kCanopenSyncId);
+    EXPECT_EQ(frames[2].id, drivers::canopen::kSyncId);
     EXPECT_EQ(frames[2].len, 0);
+    EXPECT_TRUE(drivers::canopen::is_sync(frames[2]));
     EXPECT_FALSE(frames[2].extended || frames[2].rtr || frames[2].fd);
   }
   EXPECT_EQ(loop->status().load().buses[0].sync_frames, 3u);
-  EXPECT_EQ(rt::kCanopenSyncId, 0x080u);
+  EXPECT_EQ(drivers::canopen::kSyncId, 0x080u);
 }
 
 TEST(LoopSync, NoSyncUnlessAskedAndACustomId) {
@@ -88,7 +90,7 @@ TEST(LoopSync, ARefusedBatchSendsNoSyncAndNothingIsQueued) {
   EXPECT_EQ(s.buses[0].refused_cycles, 1u);
   auto frames = r.sent();
   ASSERT_EQ(frames.size(), 8u);
-  EXPECT_NE(frames.back().id, rt::kCanopenSyncId) << "the SYNC of a partial batch never goes out";
+  EXPECT_NE(frames.back().id, drivers::canopen::kSyncId) << "the SYNC of a partial batch never goes out";
   loop->cycle(4, 4);
   frames = r.sent();
   ASSERT_EQ(frames.size(), 3u) << "a fresh batch, no leftovers";

@@ -87,8 +87,9 @@ std::string_view nmt_state_name(NmtState state) noexcept;
 
 // ---- SYNC, EMCY ----------------------------------------------------------------------------
 
-/// Write a SYNC without counter (id 0x080, 0 bytes): the loop sends it after a bus's RPDOs.
-void encode_sync(can::Frame& out) noexcept;
+/// Write a SYNC without counter (0 bytes) on cob_id (0x080 unless the network moved it, CiA 301
+/// object 1005h): the loop sends it after a bus's RPDOs.
+void encode_sync(can::Frame& out, std::uint32_t cob_id = kSyncId) noexcept;
 /// True for id 0x080 with 0 bytes, or 1 byte (the optional counter 1..240).
 bool is_sync(const can::Frame& frame) noexcept;
 

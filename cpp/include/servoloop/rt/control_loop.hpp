@@ -15,6 +15,7 @@
 #include "servoloop/control/jerk_limited_filter.hpp"
 #include "servoloop/core/seqlock.hpp"
 #include "servoloop/core/spsc_ring.hpp"
+#include "servoloop/drivers/canopen_codec.hpp"
 #include "servoloop/drivers/drive.hpp"
 #include "servoloop/rt/joint_estimator.hpp"
 #include "servoloop/rt/stats.hpp"
@@ -22,9 +23,6 @@
 #include "servoloop/rt/telemetry.hpp"
 
 namespace servoloop::rt {
-
-/// CANopen SYNC: COB-ID 0x080, no data (CiA 301).
-inline constexpr std::uint32_t kCanopenSyncId = 0x080;
 
 /// A joint as the loop sees it: its drive, the bus it is on, its torque limit.
 struct LoopJoint {
@@ -48,10 +46,10 @@ struct ControllerGroup {
 
 /// What the loop does on one bus besides the drives' frames.
 struct LoopBusOptions {
-  /// Send a SYNC (sync_id, 0 data bytes) after all command frames of this bus each cycle:
-  /// CiA 402 drives latch their RPDOs on it.
+  /// Send a SYNC (drivers::canopen::encode_sync on sync_id) after all command frames of this bus
+  /// each cycle: CiA 402 drives latch their RPDOs on it.
   bool send_sync = false;
-  std::uint32_t sync_id = kCanopenSyncId;  ///< standard CAN id of the SYNC (<= 0x7FF)
+  std::uint32_t sync_id = drivers::canopen::kSyncId;  ///< standard CAN id of the SYNC (<= 0x7FF)
 };
 
 struct LoopParams {
