@@ -59,7 +59,7 @@ std::uint16_t encode_field(double x, double lo, double hi, int bits, std::uint8_
   return static_cast<std::uint16_t>(float_to_uint(x, lo, hi, bits));
 }
 
-bool all_finite(const MitCommand& c) noexcept {
+bool all_finite(const Command& c) noexcept {
   return std::isfinite(c.position_rad) && std::isfinite(c.velocity_rad_s) && std::isfinite(c.kp_nm_per_rad) &&
          std::isfinite(c.kd_nm_s_per_rad) && std::isfinite(c.torque_nm);
 }
@@ -119,13 +119,13 @@ MitCommandCodes unpack_command(std::span<const std::uint8_t, kCommandLength> in)
   return c;
 }
 
-EncodeResult encode_command(const MitLimits& l, const MitCommand& cmd,
+EncodeResult encode_command(const MitLimits& l, const Command& cmd,
                             std::span<std::uint8_t, kCommandLength> out) noexcept {
   EncodeResult result;
-  MitCommand c = cmd;
+  Command c = cmd;
   if (!all_finite(cmd)) {
     result.non_finite = true;
-    c = MitCommand{};  // kp = kd = t_ff = 0: whatever p_des/v_des say, no torque results
+    c = Command{};  // kp = kd = t_ff = 0: whatever p_des/v_des say, no torque results
   }
   MitCommandCodes codes;
   codes.position = encode_field(c.position_rad, l.p_min, l.p_max, kPositionBits, kFieldPosition, result.clamped);
@@ -137,10 +137,10 @@ EncodeResult encode_command(const MitLimits& l, const MitCommand& cmd,
   return result;
 }
 
-std::optional<MitCommand> decode_command(const MitLimits& l, std::span<const std::uint8_t> data) noexcept {
+std::optional<Command> decode_command(const MitLimits& l, std::span<const std::uint8_t> data) noexcept {
   if (data.size() != kCommandLength || decode_special(data)) return std::nullopt;
   const MitCommandCodes c = unpack_command(data.first<kCommandLength>());
-  MitCommand cmd;
+  Command cmd;
   cmd.position_rad = uint_to_float(c.position, l.p_min, l.p_max, kPositionBits);
   cmd.velocity_rad_s = uint_to_float(c.velocity, l.v_min, l.v_max, kVelocityBits);
   cmd.kp_nm_per_rad = uint_to_float(c.kp, l.kp_min, l.kp_max, kGainBits);

@@ -8,8 +8,8 @@ namespace servoloop::drivers {
 
 namespace {
 
-mit::MitCommand to_mit(const JointCommand& c) noexcept {
-  return mit::MitCommand{c.position_rad, c.velocity_rad_s, c.kp_nm_per_rad, c.kd_nm_s_per_rad, c.torque_nm};
+mit::Command to_mit(const JointCommand& c) noexcept {
+  return mit::Command{c.position_rad, c.velocity_rad_s, c.kp_nm_per_rad, c.kd_nm_s_per_rad, c.torque_nm};
 }
 
 void validate(const MitDriveParams& p) {
@@ -80,7 +80,7 @@ can::Frame MitDrive::special_frame(mit::MitSpecial special) const noexcept {
   return f;
 }
 
-can::Frame MitDrive::command_frame(const mit::MitCommand& cmd) noexcept {
+can::Frame MitDrive::command_frame(const mit::Command& cmd) noexcept {
   can::Frame f;
   f.id = params_.node_id;
   f.len = static_cast<std::uint8_t>(mit::kCommandLength);
@@ -105,7 +105,7 @@ std::size_t MitDrive::encode_disable(std::span<can::Frame> out) noexcept {
     out[0] = special_frame(mit::MitSpecial::kExitMotorMode);
     return 1;
   }
-  out[0] = command_frame(mit::MitCommand{});
+  out[0] = command_frame(mit::Command{});
   out[1] = special_frame(mit::MitSpecial::kExitMotorMode);
   return 2;
 }

@@ -95,7 +95,7 @@ void SimulatedMitDrive::act_on(const can::Frame& frame) noexcept {
       case mit::MitSpecial::kEnterMotorMode:
         ++counters_.enters;
         // Entering starts from a zero command, so a stale command never kicks the motor.
-        if (!enabled_) command_ = mit::MitCommand{};
+        if (!enabled_) command_ = mit::Command{};
         enabled_ = true;
         timed_out_ = false;
         since_command_s_ = 0.0;
@@ -104,7 +104,7 @@ void SimulatedMitDrive::act_on(const can::Frame& frame) noexcept {
         ++counters_.exits;
         enabled_ = false;
         timed_out_ = false;
-        command_ = mit::MitCommand{};
+        command_ = mit::Command{};
         break;
       case mit::MitSpecial::kSetZero:
         ++counters_.zeros;
@@ -122,7 +122,7 @@ void SimulatedMitDrive::act_on(const can::Frame& frame) noexcept {
 }
 
 double SimulatedMitDrive::impedance_torque() const noexcept {
-  const mit::MitCommand& c = command_;
+  const mit::Command& c = command_;
   const double tau = c.kp_nm_per_rad * (c.position_rad - position_rad()) +
                      c.kd_nm_s_per_rad * (c.velocity_rad_s - velocity_rad_s()) + c.torque_nm;
   return std::clamp(tau, params_.limits.t_min, params_.limits.t_max);
@@ -133,7 +133,7 @@ void SimulatedMitDrive::step(double dt_s) noexcept {
     since_command_s_ += dt_s;
     if (since_command_s_ * 1e9 > static_cast<double>(params_.timeout_ns)) {
       timed_out_ = true;
-      command_ = mit::MitCommand{};
+      command_ = mit::Command{};
       ++counters_.timeouts;
     }
   }

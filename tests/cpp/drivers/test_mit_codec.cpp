@@ -100,7 +100,7 @@ TEST(MitCodec, GoldenCommandsEncodeByteForByte) {
   for (const auto& c : golden().at("commands")) {
     const auto limits = limits_of(c.at("model").get<std::string>());
     const auto& in = c.at("input");
-    const mit::MitCommand cmd{num(in, "position"), num(in, "velocity"), num(in, "kp"), num(in, "kd"),
+    const mit::Command cmd{num(in, "position"), num(in, "velocity"), num(in, "kp"), num(in, "kd"),
                               num(in, "torque")};
     Bytes8 out{};
     const auto r = mit::encode_command(limits, cmd, out);
@@ -240,7 +240,7 @@ TEST(MitCodec, RoundTripLosesLessThanOneLsbAndNeverRoundsUp) {
   const double lsb_p = (limits.p_max - limits.p_min) / 65535.0;
   const double lsb_t = (limits.t_max - limits.t_min) / 4095.0;
   for (int i = 0; i < 20000; ++i) {
-    const mit::MitCommand cmd{p(rng), 0.0, 1.0, 0.1, t(rng)};
+    const mit::Command cmd{p(rng), 0.0, 1.0, 0.1, t(rng)};
     Bytes8 out{};
     mit::encode_command(limits, cmd, out);
     const auto back = mit::decode_command(limits, out);
@@ -257,7 +257,7 @@ TEST(MitCodec, NonFiniteFieldsEncodeAZeroTorqueCommand) {
   const double lsb_t = (limits.t_max - limits.t_min) / 4095.0;
   const double nan = std::nan("");
   const double inf = std::numeric_limits<double>::infinity();
-  const std::array<mit::MitCommand, 5> bad{{
+  const std::array<mit::Command, 5> bad{{
       {nan, 0, 100, 2, 5},
       {1.0, nan, 100, 2, 5},
       {1.0, 0, nan, 2, 5},
@@ -290,7 +290,7 @@ TEST(MitCodec, EncodeAndDecodeDoNotAllocate) {
   double sink = 0.0;
   servoloop::test::AllocationGuard guard;
   for (int i = 0; i < 1000; ++i) {
-    mit::encode_command(limits, mit::MitCommand{0.001 * i, 1.0, 10.0, 0.5, -0.25}, out);
+    mit::encode_command(limits, mit::Command{0.001 * i, 1.0, 10.0, 0.5, -0.25}, out);
     sink += mit::decode_command(limits, out)->position_rad;
     sink += mit::decode_reply(limits, reply_bytes)->torque_nm;
     sink += static_cast<double>(mit::model_limits("AK80-64")->t_max);

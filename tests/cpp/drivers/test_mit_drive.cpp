@@ -40,13 +40,13 @@ Frame reply_frame(const mit::MitLimits& limits, std::uint8_t motor_id, double p,
   return f;
 }
 
-mit::MitCommand decoded(const MitDrive& d, const Frame& f) {
+mit::Command decoded(const MitDrive& d, const Frame& f) {
   EXPECT_EQ(f.id, d.node_id());
   EXPECT_EQ(f.len, 8);
   EXPECT_FALSE(f.extended);
   const auto c = mit::decode_command(d.params().limits, f.payload());
   EXPECT_TRUE(c.has_value());
-  return c.value_or(mit::MitCommand{});
+  return c.value_or(mit::Command{});
 }
 
 }  // namespace

@@ -46,7 +46,7 @@ Frame special(std::uint32_t node, mit::MitSpecial s) {
   return f;
 }
 
-Frame command(std::uint32_t node, const mit::MitCommand& c) {
+Frame command(std::uint32_t node, const mit::Command& c) {
   Frame f;
   f.id = node;
   f.len = 8;
@@ -55,7 +55,7 @@ Frame command(std::uint32_t node, const mit::MitCommand& c) {
 }
 
 /// What the drive decodes from command(c): the values the impedance law really uses.
-mit::MitCommand as_received(const mit::MitCommand& c) {
+mit::Command as_received(const mit::Command& c) {
   const Frame f = command(1, c);
   return *mit::decode_command(*mit::model_limits("AK80-6"), f.payload());
 }
@@ -94,7 +94,7 @@ TEST(SimulatedMitDrive, MotorModeRunsTheImpedanceLawAtEverySubStep) {
   SimulatedMitDrive d{drive_params(), plant(), 0.2};
   offer(d, special(2, mit::MitSpecial::kEnterMotorMode));
   EXPECT_TRUE(d.enabled());
-  const mit::MitCommand sent{0.4, 0.5, 20.0, 0.8, 0.3};  // ~4.7 N m: below saturation
+  const mit::Command sent{0.4, 0.5, 20.0, 0.8, 0.3};  // ~4.7 N m: below saturation
   offer(d, command(2, sent));
   const auto c = as_received(sent);
   for (int k = 0; k < 50; ++k) {
@@ -106,7 +106,7 @@ TEST(SimulatedMitDrive, MotorModeRunsTheImpedanceLawAtEverySubStep) {
   }
   // Without friction the PD settles at rest where kp (p_des - p) + kd v_des + t_ff = 0; the
   // decoded v_des and t_ff are half an LSB off zero, which shifts the rest point measurably.
-  const mit::MitCommand hold{1.0, 0.0, 20.0, 0.8, 0.0};
+  const mit::Command hold{1.0, 0.0, 20.0, 0.8, 0.0};
   const auto h = as_received(hold);
   for (int k = 0; k < 20; ++k) {  // re-sent every 50 ms, inside the 100 ms timeout
     offer(d, command(2, hold));

@@ -54,7 +54,7 @@ std::uint32_t float_to_uint(double x, double x_min, double x_max, int bits) noex
 double uint_to_float(std::uint32_t x, double x_min, double x_max, int bits) noexcept;
 
 /// One impedance command: tau = kp (p_des - p) + kd (v_des - v) + t_ff, evaluated by the drive.
-struct MitCommand {
+struct Command {
   double position_rad = 0.0;      ///< p_des [rad]
   double velocity_rad_s = 0.0;    ///< v_des [rad/s]
   double kp_nm_per_rad = 0.0;     ///< [N m/rad]
@@ -91,12 +91,12 @@ MitCommandCodes unpack_command(std::span<const std::uint8_t, kCommandLength> in)
 /// Encode cmd into out (8 bytes). Out-of-range fields are clamped (and reported); a non-finite
 /// field anywhere makes the whole frame a zero-torque command (kp = kd = t_ff = 0), because a
 /// half-valid command must never produce torque.
-EncodeResult encode_command(const MitLimits& limits, const MitCommand& cmd,
+EncodeResult encode_command(const MitLimits& limits, const Command& cmd,
                             std::span<std::uint8_t, kCommandLength> out) noexcept;
 
 /// Decode an 8-byte command as the drive does. nullopt for any other length and for the
 /// special frames (which the drive never treats as commands).
-std::optional<MitCommand> decode_command(const MitLimits& limits,
+std::optional<Command> decode_command(const MitLimits& limits,
                                          std::span<const std::uint8_t> data) noexcept;
 
 /// The special frames: seven 0xFF bytes and this code.

@@ -65,7 +65,7 @@ class MitDrive final : public Drive {
   bool is_reply_id(const can::Frame& frame) const noexcept;
   bool accepts_length(std::size_t len) const noexcept;
   can::Frame special_frame(mit::MitSpecial special) const noexcept;
-  can::Frame command_frame(const mit::MitCommand& cmd) noexcept;
+  can::Frame command_frame(const mit::Command& cmd) noexcept;
 
   MitDriveParams params_;
   JointState state_{};

@@ -80,7 +80,7 @@ class SimulatedMitDrive final : public SimulatedDrive {
   double torque_nm() const noexcept override;
   /// True while the last command has timed out (torque cut until the next command).
   bool timed_out() const noexcept override { return timed_out_; }
-  const drivers::mit::MitCommand& command() const noexcept { return command_; }
+  const drivers::mit::Command& command() const noexcept { return command_; }
   const SimulatedMitDriveParams& params() const noexcept { return params_; }
   /// The drive's own plant (unused while it moves a robot joint).
   const DcMotor& plant() const noexcept { return plant_; }
@@ -98,7 +98,7 @@ class SimulatedMitDrive final : public SimulatedDrive {
   DcMotor plant_;
   RobotPlant* robot_ = nullptr;  // when set, joint_ of it is the plant instead of plant_
   std::size_t joint_ = 0;
-  drivers::mit::MitCommand command_{};  // zero command: kp = kd = t_ff = 0
+  drivers::mit::Command command_{};  // zero command: kp = kd = t_ff = 0
   bool enabled_ = false;
   bool timed_out_ = false;
   double since_command_s_ = 0.0;
