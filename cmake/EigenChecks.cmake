@@ -4,5 +4,5 @@
 # different definitions of the same inline Eigen functions.
 function(servoloop_eigen_checks target)
   target_compile_definitions(${target} PRIVATE EIGEN_RUNTIME_NO_MALLOC)
-  target_compile_options(${target} PRIVATE "SHELL:-include ${PROJECT_SOURCE_DIR}/cpp/src/core/eigen_checks.hpp")
+  target_compile_options(${target} PRIVATE "SHELL:-include \"${PROJECT_SOURCE_DIR}/cpp/src/core/eigen_checks.hpp\"")
 endfunction()
