@@ -20,6 +20,7 @@ endif()
 include(GNUInstallDirs)
 include(cmake/Dependencies.cmake)
 include(cmake/Warnings.cmake)
+include(cmake/EigenChecks.cmake)
 
 # --- the library: one static library per area (cpp/src/<area>/*.cpp), so that an area builds
 # and tests on its own; servoloop::servoloop is all of them except the daemon assembly.
@@ -28,6 +29,7 @@ servoloop_area(core)
 servoloop_area(can DEPS core)
 servoloop_area(control DEPS core)
 servoloop_area(lti DEPS core)
+servoloop_eigen_checks(servoloop_lti)
 if(SERVOLOOP_SANITIZE)
   # Sanitizer jobs reach the lti code only through the daemon's tests (the lti tests themselves
   # are long there): at -O0 its Eigen-heavy design code compiles in a fraction of the -O1 time.
@@ -45,7 +47,7 @@ add_library(servoloop::servoloop ALIAS servoloop)
 target_link_libraries(servoloop INTERFACE ${SERVOLOOP_AREAS})
 
 # --- daemon assembly (config, control socket, telemetry): apps and bindings ---------------
-servoloop_area(daemon DEPS rt sim drivers dynamics control lti can core)
+servoloop_area(daemon DEPS rt drivers dynamics control lti can core)
 # toml++ header-only: the wheel and the executables then need no libtomlplusplus.so at run time.
 get_target_property(SERVOLOOP_TOML_INCLUDE tomlplusplus::tomlplusplus INTERFACE_INCLUDE_DIRECTORIES)
 target_include_directories(servoloop_daemon SYSTEM PRIVATE ${SERVOLOOP_TOML_INCLUDE})
@@ -56,7 +58,7 @@ if(SERVOLOOP_BUILD_APPS)
   add_executable(servoloopd cpp/apps/servoloopd/main.cpp)
   target_link_libraries(servoloopd PRIVATE servoloop_daemon)
   add_executable(servoloop-sim cpp/apps/servoloop-sim/main.cpp)
-  target_link_libraries(servoloop-sim PRIVATE servoloop_daemon)
+  target_link_libraries(servoloop-sim PRIVATE servoloop_sim)
   servoloop_warnings(servoloopd)
   servoloop_warnings(servoloop-sim)
 endif()

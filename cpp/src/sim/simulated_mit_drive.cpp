@@ -5,9 +5,7 @@
 #include <string>
 
 #include "servoloop/core/error.hpp"
-#include "servoloop/sim/sim_config.hpp"
 #include "json_fields.hpp"
-#include "spec_options.hpp"
 
 namespace servoloop::sim {
 
@@ -97,7 +95,7 @@ void SimulatedMitDrive::act_on(const can::Frame& frame) noexcept {
       case mit::MitSpecial::kEnterMotorMode:
         ++counters_.enters;
         // Entering starts from a zero command, so a stale command never kicks the motor.
-        if (!enabled_) command_ = mit::MitCommand{};
+        if (!enabled_) command_ = mit::Command{};
         enabled_ = true;
         timed_out_ = false;
         since_command_s_ = 0.0;
@@ -106,7 +104,7 @@ void SimulatedMitDrive::act_on(const can::Frame& frame) noexcept {
         ++counters_.exits;
         enabled_ = false;
         timed_out_ = false;
-        command_ = mit::MitCommand{};
+        command_ = mit::Command{};
         break;
       case mit::MitSpecial::kSetZero:
         ++counters_.zeros;
@@ -124,7 +122,7 @@ void SimulatedMitDrive::act_on(const can::Frame& frame) noexcept {
 }
 
 double SimulatedMitDrive::impedance_torque() const noexcept {
-  const mit::MitCommand& c = command_;
+  const mit::Command& c = command_;
   const double tau = c.kp_nm_per_rad * (c.position_rad - position_rad()) +
                      c.kd_nm_s_per_rad * (c.velocity_rad_s - velocity_rad_s()) + c.torque_nm;
   return std::clamp(tau, params_.limits.t_min, params_.limits.t_max);
@@ -135,7 +133,7 @@ void SimulatedMitDrive::step(double dt_s) noexcept {
     since_command_s_ += dt_s;
     if (since_command_s_ * 1e9 > static_cast<double>(params_.timeout_ns)) {
       timed_out_ = true;
-      command_ = mit::MitCommand{};
+      command_ = mit::Command{};
       ++counters_.timeouts;
     }
   }
@@ -172,57 +170,6 @@ std::string SimulatedMitDrive::counters_json() const {
   append_counter(s, "zeros", c.zeros);
   append_counter(s, "timeouts", c.timeouts);
   return s + "}";
-}
-
-namespace {
-
-std::string mit_model_list() {
-  std::string out;
-  for (const auto name : mit::known_models()) {
-    if (!out.empty()) out += ", ";
-    out += name;
-  }
-  return out;
-}
-
-}  // namespace
-
-namespace {
-
-std::unique_ptr<SimulatedDrive> make_mit_drive(const MotorSpec& spec, RobotPlant* robot, std::size_t joint) {
-  SpecOptions opts(spec);
-  const std::string model = spec.model.empty() ? std::string(kDefaultSimMitModel) : spec.model;
-  const auto limits = mit::model_limits(model);
-  if (!limits) opts.bad("model", model, mit_model_list());
-  if (spec.node_id < 1 || spec.node_id > 0xFF) opts.bad("id", std::to_string(spec.node_id), "integer 1..255");
-  SimulatedMitDriveParams p;
-  p.node_id = spec.node_id;
-  p.limits = *limits;
-  p.timeout_ns = static_cast<std::int64_t>(std::llround(
-      opts.number("timeout_ms", static_cast<double>(kDefaultMitTimeoutNs) * 1e-6, 0.0, 1e6,
-                  "number 0..1e6 [ms], 0 disables the timeout") * 1e6));
-  p.reply_can_id = static_cast<std::uint32_t>(
-      opts.integer("reply_id", mit::kDefaultReplyId, 0, can::kMaxStandardId, "integer 0..0x7FF"));
-  const long long len = opts.integer("reply_len", 8, 6, 8, "6 or 8");
-  if (len == 7) opts.bad("reply_len", "7", "6 or 8");
-  p.reply_format = len == 6 ? mit::MitReplyFormat::kShort6 : mit::MitReplyFormat::kLong8;
-  p.temperature_c = static_cast<int>(opts.integer("temperature", 25, -128, 127, "integer -128..127 [deg C]"));
-  opts.finish();
-  DcMotorParams motor = spec.motor;
-  motor.torque_limit = spec.torque_limit_nm.value_or(limits->t_max);
-  validate(motor);
-  if (robot) return std::make_unique<SimulatedMitDrive>(p, *robot, joint);
-  return std::make_unique<SimulatedMitDrive>(p, motor, spec.position_rad);
-}
-
-}  // namespace
-
-std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec) {
-  return make_mit_drive(spec, nullptr, 0);
-}
-
-std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec, RobotPlant& robot, std::size_t joint) {
-  return make_mit_drive(spec, &robot, joint);
 }
 
 }  // namespace servoloop::sim

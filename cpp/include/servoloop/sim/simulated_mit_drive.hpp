@@ -5,7 +5,6 @@
 // every sub-step while in motor mode, and cuts torque when commands stop for longer than its
 // timeout. handle() and step() are noexcept and allocation-free.
 #include <cstdint>
-#include <memory>
 #include <span>
 #include <string>
 #include <string_view>
@@ -46,21 +45,6 @@ struct SimulatedMitDriveCounters {
   std::uint64_t timeouts = 0;    ///< times the command timeout cut the torque
 };
 
-struct MotorSpec;
-
-/// Model simulated when a protocol=mit spec names none.
-inline constexpr std::string_view kDefaultSimMitModel = "AK80-6";
-
-/// The MIT-specific keys of a servoloop-sim --motor spec (besides the common ones).
-inline constexpr std::string_view kSimMitKeys = "timeout_ms, reply_id, reply_len, temperature (model: a name from drivers::mit::known_models(), default AK80-6)";
-
-/// Build a simulated MIT drive from a spec (protocol=mit). Throws ConfigError naming a bad key.
-std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec);
-
-/// The same drive moving joint `joint` of `robot` (which must outlive it) instead of the spec's
-/// own DcMotor (whose keys are then ignored).
-std::unique_ptr<SimulatedDrive> make_simulated_mit_drive(const MotorSpec& spec, RobotPlant& robot, std::size_t joint);
-
 class SimulatedMitDrive final : public SimulatedDrive {
  public:
   /// The plant starts at rest at position_rad (joint side, before any set-zero).
@@ -96,7 +80,7 @@ class SimulatedMitDrive final : public SimulatedDrive {
   double torque_nm() const noexcept override;
   /// True while the last command has timed out (torque cut until the next command).
   bool timed_out() const noexcept override { return timed_out_; }
-  const drivers::mit::MitCommand& command() const noexcept { return command_; }
+  const drivers::mit::Command& command() const noexcept { return command_; }
   const SimulatedMitDriveParams& params() const noexcept { return params_; }
   /// The drive's own plant (unused while it moves a robot joint).
   const DcMotor& plant() const noexcept { return plant_; }
@@ -114,7 +98,7 @@ class SimulatedMitDrive final : public SimulatedDrive {
   DcMotor plant_;
   RobotPlant* robot_ = nullptr;  // when set, joint_ of it is the plant instead of plant_
   std::size_t joint_ = 0;
-  drivers::mit::MitCommand command_{};  // zero command: kp = kd = t_ff = 0
+  drivers::mit::Command command_{};  // zero command: kp = kd = t_ff = 0
   bool enabled_ = false;
   bool timed_out_ = false;
   double since_command_s_ = 0.0;
