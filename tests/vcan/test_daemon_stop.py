@@ -25,9 +25,12 @@ ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
 MAX_COMMANDS_AFTER_REQUEST = 20
 
 
-def _drain(bus) -> None:
-    while bus.recv(timeout=0) is not None:
-        pass
+def _capture():
+    """A fresh python-can socket on node 1's id only: no backlog to read through (the bus carries
+    a command and a reply every millisecond) and nothing from before the request."""
+    can = pytest.importorskip("can")
+    return can.Bus(interface="socketcan", channel="vcan0",
+                   can_filters=[{"can_id": 1, "can_mask": 0x7FF, "extended": False}])
 
 
 def _capture_until_exit(bus, proc, timeout: float = 20) -> list:
@@ -38,8 +41,7 @@ def _capture_until_exit(bus, proc, timeout: float = 20) -> list:
     while time.monotonic() < deadline:
         msg = bus.recv(timeout=0.05)
         if msg is not None:
-            if msg.arbitration_id == 1:
-                frames.append(msg)
+            frames.append(msg)
             quiet_since = None
             continue
         if proc.poll() is not None:
@@ -92,7 +94,7 @@ def _moving(rig) -> None:
 
 
 @pytest.mark.parametrize("how", ["SIGTERM", "SIGHUP", "SIGQUIT", "stop"])
-def test_every_stop_request_disables_the_drive_within_a_few_cycles_while_clients_flood(rig, python_can_bus, how):
+def test_every_stop_request_disables_the_drive_within_a_few_cycles_while_clients_flood(rig, how):
     rig.start_sim()
     rig.start_daemon()
     stop_flood = threading.Event()
@@ -100,14 +102,15 @@ def test_every_stop_request_disables_the_drive_within_a_few_cycles_while_clients
     for t in flooders:
         t.start()
     _moving(rig)
-    _drain(python_can_bus)
+    bus = _capture()
     t_request = time.time()
     if how == "stop":
         with rig.client() as c:
             c.stop()
     else:
         rig.daemon.send_signal(getattr(signal, how))
-    frames = _capture_until_exit(python_can_bus, rig.daemon)
+    frames = _capture_until_exit(bus, rig.daemon)
+    bus.shutdown()
     stop_flood.set()
     out, _ = rig.daemon.communicate(timeout=20)
     assert rig.daemon.returncode == 0, out
@@ -121,14 +124,15 @@ def test_every_stop_request_disables_the_drive_within_a_few_cycles_while_clients
 
 
 @pytest.mark.parametrize("sig", ["SIGSEGV", "SIGABRT", "SIGBUS"])
-def test_a_fatal_signal_sends_the_disable_frames_before_the_daemon_dies(rig, python_can_bus, sig):
+def test_a_fatal_signal_sends_the_disable_frames_before_the_daemon_dies(rig, sig):
     rig.start_sim()
     rig.start_daemon()
     _moving(rig)
-    _drain(python_can_bus)
+    bus = _capture()
     t_request = time.time()
     rig.daemon.send_signal(getattr(signal, sig))
-    frames = _capture_until_exit(python_can_bus, rig.daemon)
+    frames = _capture_until_exit(bus, rig.daemon)
+    bus.shutdown()
     rig.daemon.communicate(timeout=20)
     assert rig.daemon.returncode == -getattr(signal, sig), "it dies of the signal it got"
     commands, disabled = _commands_before_disable(frames, t_request)
@@ -137,19 +141,19 @@ def test_a_fatal_signal_sends_the_disable_frames_before_the_daemon_dies(rig, pyt
     assert not any(m["enabled"] for m in _sim_motors(rig))
 
 
-def test_a_start_up_failure_after_enable_disables_the_drive(rig, python_can_bus):
+def test_a_start_up_failure_after_enable_disables_the_drive(rig):
     # --socket bypasses the config's path check: binding fails after the drive was enabled.
     rig.start_sim()
     config = rig.write_config()
     too_long = "/tmp/" + "s" * 200 + ".sock"
-    _drain(python_can_bus)
+    bus = _capture()
     proc = subprocess.run([tool_path("servoloopd"), "--config", str(config), "--socket", too_long],
                           capture_output=True, text=True, timeout=30)
     assert proc.returncode == 3, proc.stdout + proc.stderr
     frames = []
-    while (msg := python_can_bus.recv(timeout=0.2)) is not None:
-        if msg.arbitration_id == 1:
-            frames.append(bytes(msg.data))
+    while (msg := bus.recv(timeout=0.2)) is not None:
+        frames.append(bytes(msg.data))
+    bus.shutdown()
     assert ENTER_MOTOR_MODE in frames, "the drive was enabled"
     assert EXIT_MOTOR_MODE in frames[frames.index(ENTER_MOTOR_MODE):], "and disabled before the daemon exited"
     assert not any(m["enabled"] for m in _sim_motors(rig))
