@@ -44,10 +44,11 @@ foreach(area_dir ${SERVOLOOP_TEST_AREAS})
 endforeach()
 
 # The daemon's tests read TOML tables with the validator's own reader (header-only toml++, as
-# the daemon library compiles it).
+# the daemon library compiles it), and run the daemon against the simulator's drives.
 if(TARGET test_daemon)
   target_include_directories(test_daemon SYSTEM PRIVATE ${SERVOLOOP_TOML_INCLUDE})
   target_compile_definitions(test_daemon PRIVATE TOML_HEADER_ONLY=1)
+  target_link_libraries(test_daemon PRIVATE servoloop_sim)
 endif()
 
 # The areas' declared DEPS are the areas they include, no more, no fewer (cmake/Areas.cmake).

@@ -37,6 +37,7 @@
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/parse_number.hpp"
 #include "servoloop/core/time.hpp"
+#include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/dynamics/model.hpp"
 #include "servoloop/sim/mit_spec.hpp"
 #include "servoloop/sim/robot_plant.hpp"
@@ -169,7 +170,7 @@ RobotSpec parse_robot_spec(std::string_view text) {
     for (const double id : ids) {
       MotorSpec m;
       m.text = r.text;
-      m.protocol = "mit";
+      m.protocol = std::string(servoloop::drivers::mit::kProtocolName);  // the robot plant serves MIT drives
       m.bus = bus;
       if (id != std::floor(id) || id < 1 || id > 255) throw bad("ids", std::to_string(id), "integers 1..255");
       m.node_id = static_cast<std::uint32_t>(id);

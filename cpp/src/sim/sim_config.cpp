@@ -5,6 +5,9 @@
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/parse_number.hpp"
+#include "servoloop/drivers/cia402_codec.hpp"
+#include "servoloop/drivers/mit_codec.hpp"
+#include "servoloop/drivers/odrive_codec.hpp"
 #include "servoloop/sim/cia402_spec.hpp"
 #include "servoloop/sim/mit_spec.hpp"
 #include "servoloop/sim/odrive_spec.hpp"
@@ -32,9 +35,9 @@ struct SimProtocol {
 };
 
 constexpr std::array kProtocols{
-    SimProtocol{"mit", kSimMitKeys, make_simulated_mit_drive},
-    SimProtocol{"odrive", kSimOdriveKeys, make_simulated_odrive},
-    SimProtocol{"cia402", kSimCia402Keys, make_simulated_cia402},
+    SimProtocol{drivers::mit::kProtocolName, kSimMitKeys, make_simulated_mit_drive},
+    SimProtocol{drivers::odrive::kProtocolName, kSimOdriveKeys, make_simulated_odrive},
+    SimProtocol{drivers::cia402::kProtocolName, kSimCia402Keys, make_simulated_cia402},
 };
 
 const SimProtocol* find_protocol(std::string_view name) {

@@ -151,7 +151,7 @@ TEST(LoopStop, TheNextCycleAfterARequestSendsEveryDrivesDisableFramesForStopCycl
     ASSERT_EQ(frames.size(), 5u);
     EXPECT_TRUE(is_mit_disable_pair(frames, 0, 1));
     EXPECT_TRUE(is_mit_disable_pair(frames, 2, 2));
-    EXPECT_EQ(frames[4].id, rt::kCanopenSyncId) << "the SYNC latches what the disable frames set";
+    EXPECT_EQ(frames[4].id, drivers::canopen::kSyncId) << "the SYNC latches what the disable frames set";
     EXPECT_EQ(loop->status().load().last.state, k < 4 ? rt::LoopState::kStopping : rt::LoopState::kStopped);
   }
   EXPECT_TRUE(loop->stopped());

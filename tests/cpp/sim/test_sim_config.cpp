@@ -3,12 +3,14 @@
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
+#include <algorithm>
 #include <memory>
 #include <string>
 #include <vector>
 
 #include "servoloop/can/virtual_bus.hpp"
 #include "servoloop/core/error.hpp"
+#include "servoloop/drivers/protocols.hpp"
 #include "servoloop/sim/sim_config.hpp"
 #include "servoloop/sim/simulated_mit_drive.hpp"
 
@@ -158,4 +160,21 @@ TEST(StateJson, IsOneParsableLineWithEveryMotorOfEveryBus) {
   ASSERT_EQ(j.at("buses").size(), 2u);
   EXPECT_EQ(j.at("buses")[1].at("bus"), "vcan1");
   EXPECT_DOUBLE_EQ(j.at("buses")[1].at("sim_time_s").get<double>(), 0.02);
+}
+
+// The simulator serves exactly the drivers' protocols, under the same names: a config's
+// `joints.<name>.protocol` is always a `--motor protocol=` the simulator accepts.
+TEST(SimConfig, EveryDriverProtocolIsSimulatedUnderItsName) {
+  for (const servoloop::drivers::ProtocolInfo& p : servoloop::drivers::protocols()) {
+    SCOPED_TRACE(p.name);
+    const auto spec = servoloop::sim::parse_motor_spec("protocol=" + std::string(p.name) + ",id=" +
+                                                       std::to_string(std::max<std::uint32_t>(p.node_id_min, 1)));
+    const auto drive = servoloop::sim::make_simulated_drive(spec);
+    ASSERT_NE(drive, nullptr);
+    EXPECT_EQ(drive->protocol(), p.name);
+  }
+  std::size_t simulated = 0;
+  const std::string listed = servoloop::sim::protocol_keys();
+  for (std::size_t at = 0; (at = listed.find('\n', at)) != std::string::npos; ++at) ++simulated;
+  EXPECT_EQ(simulated, servoloop::drivers::protocols().size()) << listed;
 }

@@ -9,6 +9,10 @@
 
 namespace servoloop::drivers::cia402 {
 
+/// The protocol's name: its row in drivers::protocols(), `joints.<name>.protocol`, servoloop-sim's
+/// `--motor protocol=`.
+inline constexpr std::string_view kProtocolName = "cia402";
+
 /// Object indices of the profile (sub-index 0 unless noted).
 namespace od {
 inline constexpr std::uint16_t kErrorCode = 0x603F;          ///< UNSIGNED16, last error code

@@ -57,7 +57,7 @@ class Cia402Drive final : public Drive {
   explicit Cia402Drive(const Cia402DriveParams& params);
 
   /// Name of the protocol (drivers::protocols() row, `joints.<name>.protocol`).
-  static constexpr std::string_view kProtocol = "cia402";
+  static constexpr std::string_view kProtocol = cia402::kProtocolName;
   std::string_view protocol() const noexcept override { return kProtocol; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   /// TPDOs, heartbeat and EMCY of our node; everything else is kNotMine.

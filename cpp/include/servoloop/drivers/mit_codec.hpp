@@ -12,6 +12,10 @@
 
 namespace servoloop::drivers::mit {
 
+/// The protocol's name: its row in drivers::protocols(), `joints.<name>.protocol`, servoloop-sim's
+/// `--motor protocol=`.
+inline constexpr std::string_view kProtocolName = "mit";
+
 inline constexpr int kPositionBits = 16;  ///< width of the position field (command and reply)
 inline constexpr int kVelocityBits = 12;  ///< width of the velocity field (command and reply)
 inline constexpr int kGainBits = 12;      ///< width of the kp and kd fields (command)

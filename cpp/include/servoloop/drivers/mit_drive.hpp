@@ -40,7 +40,7 @@ class MitDrive final : public Drive {
   explicit MitDrive(const MitDriveParams& params);
 
   /// Name of the protocol (drivers::protocols() row, `joints.<name>.protocol`).
-  static constexpr std::string_view kProtocol = "mit";
+  static constexpr std::string_view kProtocol = mit::kProtocolName;
   std::string_view protocol() const noexcept override { return kProtocol; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   FrameResult handle(const can::Frame& frame) noexcept override;

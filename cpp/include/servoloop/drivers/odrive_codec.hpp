@@ -14,6 +14,10 @@
 
 namespace servoloop::drivers::odrive {
 
+/// The protocol's name: its row in drivers::protocols(), `joints.<name>.protocol`, servoloop-sim's
+/// `--motor protocol=`.
+inline constexpr std::string_view kProtocolName = "odrive";
+
 inline constexpr unsigned kCmdBits = 5;                 ///< low bits of the id: command
 inline constexpr std::uint32_t kCmdMask = 0x1F;         ///< command id mask
 inline constexpr std::uint32_t kMaxNodeId = 0x3F;       ///< 6-bit node id on 11-bit ids

@@ -50,7 +50,7 @@ class OdriveDrive final : public Drive {
   explicit OdriveDrive(const OdriveDriveParams& params);
 
   /// Name of the protocol (drivers::protocols() row, `joints.<name>.protocol`).
-  static constexpr std::string_view kProtocol = "odrive";
+  static constexpr std::string_view kProtocol = odrive::kProtocolName;
   std::string_view protocol() const noexcept override { return kProtocol; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   FrameResult handle(const can::Frame& frame) noexcept override;

@@ -9,12 +9,13 @@
 #include <utility>
 #include <vector>
 
+#include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/sim/dc_motor.hpp"
 
 namespace servoloop::sim {
 
 /// Protocol simulated when a motor spec names none.
-inline constexpr std::string_view kDefaultSimProtocol = "mit";
+inline constexpr std::string_view kDefaultSimProtocol = drivers::mit::kProtocolName;
 
 /// One simulated motor as given on the command line: the keys every protocol shares, and the
 /// protocol's own keys, which its factory reads (see SpecOptions in cpp/src/sim/spec_options.hpp).

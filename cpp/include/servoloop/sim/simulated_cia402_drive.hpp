@@ -76,7 +76,7 @@ class SimulatedCia402Drive final : public SimulatedDrive {
   /// The plant starts at rest at position_rad (joint side). Throws ConfigError for bad params.
   SimulatedCia402Drive(const SimulatedCia402DriveParams& params, const DcMotorParams& motor, double position_rad = 0.0);
 
-  std::string_view protocol() const noexcept override { return "cia402"; }
+  std::string_view protocol() const noexcept override { return drivers::cia402::kProtocolName; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   SimHandleResult handle(const can::Frame& frame, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;
   /// The first call sends the boot-up message.

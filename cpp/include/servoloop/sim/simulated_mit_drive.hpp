@@ -63,7 +63,7 @@ class SimulatedMitDrive final : public SimulatedDrive {
   void step(double dt_s) noexcept;
 
   // SimulatedDrive: the two calls above, as the runner makes them (MIT drives send no cyclic frames).
-  std::string_view protocol() const noexcept override { return "mit"; }
+  std::string_view protocol() const noexcept override { return drivers::mit::kProtocolName; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   SimHandleResult handle(const can::Frame& frame, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;
   std::size_t step(double dt_s, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;

@@ -60,7 +60,7 @@ class SimulatedOdriveAxis final : public SimulatedDrive {
   /// The plant starts at rest at position_rad (joint side); the axis starts IDLE without errors.
   SimulatedOdriveAxis(const SimulatedOdriveParams& params, const DcMotorParams& motor, double position_rad = 0.0);
 
-  std::string_view protocol() const noexcept override { return "odrive"; }
+  std::string_view protocol() const noexcept override { return drivers::odrive::kProtocolName; }
   std::uint32_t node_id() const noexcept override { return params_.node_id; }
   /// Act on a frame on our node; remote Get_ requests are answered into out (at most one frame).
   SimHandleResult handle(const can::Frame& frame, std::int64_t now_ns, std::span<can::Frame> out) noexcept override;
