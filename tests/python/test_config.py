@@ -223,7 +223,7 @@ def test_defaults_are_the_documented_ones(monkeypatch):
     cfg = _core.parse_config(MINIMAL)
     assert cfg.to_dict() == {
         "loop": {"rate_hz": 1000.0, "priority": 80, "cpu": -1, "lock_memory": True,
-                 "watchdog_cycles": 50, "overrun_limit": 0, "tx_blocked_cycles": 10, "stop_cycles": 3},
+                 "watchdog_cycles": 50, "overrun_limit": 0, "tx_blocked_cycles": 10, "stop_cycles": 3, "stall_ms": 100},
         "socket": {"path": "/run/servoloop/servoloopd.sock", "mode": "0660"},
         "telemetry": {"csv": None, "ring_capacity": 16384, "decimation": 1},
         "buses": {"can0": {"interface": "vcan0", "fd": False, "sync": False}},

@@ -119,6 +119,15 @@ int main(int argc, char** argv) {
     server.on_tick([&] {
       telemetry.drain(runtime.loop().telemetry());
       runtime.service_buses(servoloop::monotonic_ns());
+      if (runtime.check_liveness(servoloop::monotonic_ns())) {
+        // The control thread stopped cycling: the drives have just been sent their disable
+        // frames from this thread. Joining a thread that may never come back would hang.
+        telemetry.drain(runtime.loop().telemetry());
+        telemetry.flush();
+        std::cerr << "servoloopd: the control thread has not cycled for " << config.loop.stall_ms
+                  << " ms: drives disabled from the socket thread; exiting" << std::endl;
+        std::_Exit(4);
+      }
     });
     runtime.start(&stop);
     std::cout << "servoloopd: running " << config.joints.size() << " joint(s) at " << config.loop.rate_hz

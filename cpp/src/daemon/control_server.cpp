@@ -117,6 +117,7 @@ static json status_json(Runtime& runtime) {
           {"cycle", s.last.cycle},
           {"rate_hz", cfg.loop.rate_hz},
           {"fault", fault},
+          {"rt_stalled", runtime.stalled()},
           {"joints", joints},
           {"buses", buses},
           {"timing", {{"overruns", s.overruns}, {"wake_latency", duration_json(s.wake_latency)},

@@ -43,7 +43,8 @@ void pin_to_cpu(pthread_attr_t& attr, int cpu) {
 
 }  // namespace
 
-Runtime::Runtime(Config config, BusFactory open_bus) : config_(std::move(config)) {
+Runtime::Runtime(Config config, BusFactory open_bus)
+    : config_(std::move(config)), stall_(static_cast<std::int64_t>(config_.loop.stall_ms) * 1'000'000) {
   for (const auto& b : config_.buses) {
     buses_.push_back(open_bus ? open_bus(b) : make_bus(b));
     if (!buses_.back()) throw CanError("bus '" + b.name + "': the bus factory returned no bus");
@@ -194,6 +195,7 @@ void* Runtime::thread_main(void* self) {
 
 void Runtime::start(const std::atomic<bool>* stop_signal) {
   stop_signal_ = stop_signal != nullptr ? stop_signal : &stop_;
+  stall_frames_ = emergency_frames();  // before the thread owns the drives
   const LoopConfig& lc = config_.loop;
   if (lc.lock_memory) {
     if (mlockall(MCL_CURRENT | MCL_FUTURE) == 0) {
@@ -253,6 +255,19 @@ void Runtime::stop() {
     send_sync();
   }
   enabled_ = false;
+}
+
+bool Runtime::check_liveness(std::int64_t now_ns) {
+  if (!thread_started_ || stall_.stalled()) return stall_.stalled();
+  const rt::TelemetryRecord last = loop_->status().load().last;
+  // A loop that was asked to stop ends its cycles on purpose.
+  const bool stopping = stop_.load() || stop_signal_->load() || last.state == rt::LoopState::kStopping ||
+                        last.state == rt::LoopState::kStopped;
+  if (stopping || !stall_.update(last.cycle, now_ns)) return false;
+  // The control thread is not cycling, so it is not sending either: the buses are ours.
+  for (const EmergencyFrame& f : stall_frames_) f.bus->send(f.frame);
+  request_stop();
+  return true;
 }
 
 std::vector<EmergencyFrame> Runtime::emergency_frames() const {

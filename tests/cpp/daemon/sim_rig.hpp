@@ -21,6 +21,7 @@
 #include <time.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <functional>
@@ -67,6 +68,10 @@ class SimBus final : public can::Bus {
   }
 
   std::size_t receive(std::span<can::Frame> out) noexcept override {
+    while (held_.load()) {  // a stalled control thread (hold_receive)
+      timespec ts{0, 1'000'000};
+      ::nanosleep(&ts, nullptr);
+    }
     if (serve_on_receive_) catch_up();
     return daemon_end_.receive(out);
   }
@@ -110,6 +115,8 @@ class SimBus final : public can::Bus {
   void set_silent(bool silent) noexcept { silent_ = silent; }
   /// While set, receive() also runs the simulated drives on the real clock (Runtime::start()).
   void serve_on_receive(bool on) noexcept { serve_on_receive_ = on; }
+  /// While on, receive() blocks (any thread): the control thread stalls in its read phase.
+  void hold_receive(bool on) noexcept { held_.store(on); }
 
   const std::string& interface() const noexcept { return interface_; }
   sim::SimRunner& runner() noexcept { return runner_; }
@@ -149,6 +156,7 @@ class SimBus final : public can::Bus {
   std::uint64_t log_dropped_ = 0;
   std::int64_t last_real_ns_ = -1;
   bool silent_ = false;
+  std::atomic<bool> held_{false};
   bool serve_on_receive_ = false;
 };
 

@@ -594,7 +594,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
   };
   // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, dynamics,
   // trajectory
-  ASSERT_EQ(keys.size(), 6u + 8u + 2u + 3u + 3u + 12u + 4u + 15u + 5u + 2u + 7u + 6u + 3u);
+  ASSERT_EQ(keys.size(), 6u + 9u + 2u + 3u + 3u + 12u + 4u + 15u + 5u + 2u + 7u + 6u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

@@ -13,6 +13,7 @@
 
 #include "alloc_counter.hpp"
 #include "servoloop/core/error.hpp"
+#include "servoloop/core/time.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/daemon/runtime.hpp"
 #include "servoloop/drivers/cia402_codec.hpp"
@@ -354,6 +355,50 @@ TEST(Runtime, StopOfARunningControlThreadJoinsItAndDisablesTheDrives) {
   EXPECT_FALSE(d.rig.drive("can0", 1).enabled());
   EXPECT_FALSE(d.rig.drive("can1", 3).enabled());
   EXPECT_FALSE(d.rig.drive("can1", 5).enabled());
+}
+
+TEST(Runtime, AStalledControlThreadIsDisabledFromTheCheckingThread) {
+  LockstepDaemon d(loop_table(1000, 500) + "stall_ms = 200\n[buses.can0]\ninterface = \"vcan0\"\n" +
+                       joint_table("mit1", "can0", "mit", 1),
+                   {sim_spec("mit", "vcan0", 1)});
+  d.runtime.enable(kEnableTimeout);
+  EXPECT_FALSE(d.runtime.check_liveness(monotonic_ns())) << "no control thread yet";
+  ASSERT_EQ(d.runtime.set_setpoint("mit1", 0.5, 0.0, 0.0), "");
+  test::SimBus& bus = d.rig.bus("can0");
+  bus.serve_on_receive(true);
+  d.runtime.start();
+  // A cycling thread is never stalled, whatever the scheduler does within 200 ms.
+  const std::int64_t t0 = monotonic_ns();
+  while (monotonic_ns() - t0 < 300'000'000) {
+    EXPECT_FALSE(d.runtime.check_liveness(monotonic_ns()));
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_GT(d.status().last.cycle, 50u);
+  bus.hold_receive(true);  // the control thread blocks in its next read phase
+  std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  const std::uint64_t stuck_at = d.status().last.cycle;
+  const std::int64_t held = monotonic_ns();
+  bool stalled = false;
+  while (!stalled && monotonic_ns() - held < 5'000'000'000) {
+    stalled = d.runtime.check_liveness(monotonic_ns());
+    if (!stalled) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  const std::int64_t detected_after = monotonic_ns() - held;
+  ASSERT_TRUE(stalled);
+  EXPECT_TRUE(d.runtime.stalled());
+  EXPECT_GE(detected_after, 195'000'000) << "not before loop.stall_ms (less the 5 ms the hold took to bite)";
+  EXPECT_EQ(d.status().last.cycle, stuck_at);
+  // What the checking thread sent while the control thread was stuck: the drive's disable frames.
+  const auto sent = bus.sent();
+  ASSERT_GE(sent.size(), 2u);
+  EXPECT_TRUE(wire::is_mit_zero_command(sent[sent.size() - 2], 1, "AK80-6"));
+  EXPECT_TRUE(wire::is_mit_special(sent.back(), 1, MitSpecial::kExitMotorMode));
+  // Released, the control thread finds the stop request and runs its stop sequence.
+  bus.hold_receive(false);
+  d.runtime.stop();
+  bus.serve_on_receive(false);
+  d.rig.step(1'000'000);
+  EXPECT_FALSE(d.rig.drive("can0", 1).enabled());
 }
 
 // --- set_setpoint ----------------------------------------------------------------------------

@@ -54,6 +54,7 @@ struct LoopConfig {
   std::uint32_t overrun_limit = 0;     ///< consecutive overruns before a fault; 0 = count only
   std::uint32_t tx_blocked_cycles = 10;  ///< consecutive cycles a bus refuses frames before a fault
   std::uint32_t stop_cycles = 3;  ///< cycles of disable frames the stop sequence sends
+  std::uint32_t stall_ms = 100;   ///< a control thread whose cycles stop this long is stalled [ms]
 };
 
 template <class V, class P>
@@ -78,6 +79,10 @@ constexpr void describe(V&& v, P& p) {
   v(Param{"stop_cycles", integer_in(1, 1000),
           "on stop the control thread sends every drive its disable frames in this many consecutive cycles"},
     p.stop_cycles);
+  v(Param{"stall_ms", {.kind = ParamKind::kInteger, .min = 5, .max = 60000, .unit = "[ms]"},
+          "a control thread whose cycle counter stands still this long is stalled: the socket thread sends "
+          "every drive its disable frames itself and the daemon exits 4"},
+    p.stall_ms);
 }
 
 /// Default control socket: $SERVOLOOP_RUNTIME_DIR/servoloopd.sock when that variable is set and

@@ -18,6 +18,7 @@
 #include "servoloop/daemon/crash_guard.hpp"
 #include "servoloop/drivers/drive.hpp"
 #include "servoloop/rt/control_loop.hpp"
+#include "servoloop/rt/stall_detector.hpp"
 
 namespace servoloop::daemon {
 
@@ -63,6 +64,14 @@ class Runtime {
   /// async-signal-safe); stop() then joins it.
   void request_stop() noexcept;
 
+  /// Liveness, from a thread other than the control thread (the socket thread, each round):
+  /// when the running control thread's cycle counter has stood still for loop.stall_ms, sends
+  /// every drive the disable frames encoded at start() from this thread, asks the control thread
+  /// to stop, and returns true from then on (a stall is latched). False while the thread runs.
+  bool check_liveness(std::int64_t now_ns);
+  /// True once check_liveness() found the control thread stalled.
+  bool stalled() const noexcept { return stall_.stalled(); }
+
   /// Validate and publish a new setpoint; returns an error message, or empty on success.
   std::string set_setpoint(std::string_view joint, double position_rad, double velocity_rad_s,
                            double torque_ff_nm);
@@ -107,6 +116,8 @@ class Runtime {
   bool enabled_ = false;  // enable() has sent frames and stop() has not disabled since
   std::atomic<bool> stop_{false};
   const std::atomic<bool>* stop_signal_ = &stop_;  // what the control thread's run() reads
+  rt::StallDetector stall_;                        // fed by check_liveness()
+  std::vector<EmergencyFrame> stall_frames_;       // disable frames encoded at start()
 };
 
 }  // namespace servoloop::daemon
