@@ -221,10 +221,7 @@ ControllerConfig read_controller(const TableReader& parent, const toml::table& t
     for (const ControllerKind& k : controller_kinds()) {
       if (k.group_allowed) allowed.push_back(k.name);
     }
-    std::string list = join_list(allowed, true);
-    const std::size_t last = list.rfind(", ");
-    if (last != std::string::npos) list.replace(last, 2, " or ");
-    r.reject("type", *r.find("type"), "a group's controller is " + list);
+    r.reject("type", *r.find("type"), "a group's controller is " + join_words(allowed, true, "or"));
   }
   kind.read(r, c, names);
   return c;

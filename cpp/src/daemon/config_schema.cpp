@@ -127,10 +127,7 @@ std::string node_id_ranges() {
   std::string out;
   for (const auto& [range, names] : groups) {
     if (!out.empty()) out += ", ";
-    for (std::size_t i = 0; i < names.size(); ++i) {
-      out.append(i == 0 ? "" : i + 1 == names.size() ? " and " : ", ").append(names[i]);
-    }
-    out += ": " + range;
+    out += join_words(names, false, "and") + ": " + range;
   }
   return out;
 }
@@ -142,11 +139,7 @@ std::string protocols_where(Pred pred) {
   for (const drivers::ProtocolInfo& p : drivers::protocols()) {
     if (pred(p)) names.push_back(p.name);
   }
-  std::string out;
-  for (std::size_t i = 0; i < names.size(); ++i) {
-    out.append(i == 0 ? "" : i + 1 == names.size() ? " and " : ", ").append(names[i]);
-  }
-  return out;
+  return join_words(names, false, "and");
 }
 
 // Generated wording lives as long as the schema (the tables hold string_views into it).

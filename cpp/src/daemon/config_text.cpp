@@ -128,13 +128,19 @@ std::string_view closest_match(std::string_view word, std::span<const std::strin
   return best;
 }
 
-std::string join_list(std::span<const std::string_view> items, bool quoted) {
+std::string join_words(std::span<const std::string_view> items, bool quoted, std::string_view last_word) {
   std::string out;
-  for (const std::string_view item : items) {
-    if (!out.empty()) out += ", ";
-    out += quoted ? quote(item) : std::string(item);
+  for (std::size_t i = 0; i < items.size(); ++i) {
+    if (i > 0 && i + 1 == items.size() && !last_word.empty()) {
+      out.append(" ").append(last_word).append(" ");  // one append each: GCC 12 misreads "+" here (-Wrestrict)
+    } else if (i > 0) {
+      out.append(", ");
+    }
+    out += quoted ? quote(items[i]) : std::string(items[i]);
   }
   return out;
 }
+
+std::string join_list(std::span<const std::string_view> items, bool quoted) { return join_words(items, quoted, {}); }
 
 }  // namespace servoloop::daemon::detail

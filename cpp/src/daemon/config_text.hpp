@@ -27,4 +27,7 @@ std::string_view closest_match(std::string_view word, std::span<const std::strin
 /// `"a", "b", "c"` (quoted) or `a, b, c` (bare), in the given order.
 std::string join_list(std::span<const std::string_view> items, bool quoted);
 
+/// As join_list, with `last_word` before the last item: `a, b and c`, `"a" or "b"`.
+std::string join_words(std::span<const std::string_view> items, bool quoted, std::string_view last_word);
+
 }  // namespace servoloop::daemon::detail
