@@ -353,8 +353,14 @@ TEST_F(VcanTest, InterfaceDownIsKDownAndReopenBringsTheBusBack) {
     EXPECT_EQ(bus.health().reopen_count, 1u);
   }
   peer.reopen();
+  // The frame sent inside the block (after link.up()) may still be queued for the peer, on its
+  // old socket or its new one depending on timing (it failed once in 20 so): drain it, then
+  // the one frame sent after the peer's reopen must arrive exactly once.
+  std::array<Frame, 8> stale{};
+  while (!quiet(peer)) peer.receive(stale);
   ASSERT_EQ(bus.send(f), SendStatus::kOk);
   EXPECT_EQ(receive_n(peer, 1), std::vector<Frame>{f});
+  EXPECT_TRUE(quiet(peer)) << "and nothing after it";
   EXPECT_EQ(peer.health().state, BusState::kOk);
 }
 
