@@ -32,10 +32,15 @@ Vector6 base_acceleration(const Model& model) noexcept {
   return a;
 }
 
+void local_placements(const Model& model, Data& data, const VecRef& q) noexcept {
+  const auto& bodies = model.bodies();
+  for (std::size_t i = 0; i < bodies.size(); ++i) data.parent_to_body[i] = detail::joint_placement(bodies[i], q[col(i)]);
+}
+
 void placements(const Model& model, Data& data, const VecRef& q) noexcept {
+  local_placements(model, data, q);
   const auto& bodies = model.bodies();
   for (std::size_t i = 0; i < bodies.size(); ++i) {
-    data.parent_to_body[i] = detail::joint_placement(bodies[i], q[col(i)]);
     const int p = bodies[i].parent;
     data.world_to_body[i] = p < 0 ? data.parent_to_body[i] : data.world_to_body[idx(p)] * data.parent_to_body[i];
   }
@@ -69,7 +74,7 @@ const Eigen::VectorXd& rnea(const Model& model, Data& data, const VecRef& q, con
   }
   for (std::size_t i = n; i-- > 0;) {
     const Body& b = bodies[i];
-    data.tau[col(i)] = subspace(b).dot(data.f[i]);
+    data.tau[col(i)] = detail::subspace_dot(b, data.f[i]);
     if (b.parent >= 0) data.f[idx(b.parent)] += force_to_parent(data.parent_to_body[i], data.f[i]);
   }
   return data.tau;
@@ -89,26 +94,26 @@ const Eigen::MatrixXd& crba(const Model& model, Data& data, const VecRef& q) noe
     data.mass.setConstant(kNaN);
     return data.mass;
   }
-  placements(model, data, q);
+  // Backward over the bodies (a parent's index is below its children's): when body i is reached,
+  // its composite inertia is complete. Only the local placements are needed, no world frames.
+  local_placements(model, data, q);
   const auto& bodies = model.bodies();
   const std::size_t n = bodies.size();
   for (std::size_t i = 0; i < n; ++i) data.composite[i] = bodies[i].inertia;
-  for (std::size_t i = n; i-- > 0;) {
-    const int p = bodies[i].parent;
-    if (p >= 0) data.composite[idx(p)] += data.composite[i].in_parent(data.parent_to_body[i]);
-  }
   data.mass.setZero();
-  for (std::size_t i = 0; i < n; ++i) {
+  for (std::size_t i = n; i-- > 0;) {
     // Column i: the force the composite body i needs for unit qdd_i, carried to the root.
-    Vector6 force = data.composite[i].momentum(subspace(bodies[i]));
-    data.mass(col(i), col(i)) = subspace(bodies[i]).dot(force);
+    Vector6 force = detail::momentum_along(data.composite[i], bodies[i]);
+    data.mass(col(i), col(i)) = detail::subspace_dot(bodies[i], force);
     for (std::size_t j = i; bodies[j].parent >= 0;) {
       force = force_to_parent(data.parent_to_body[j], force);
       j = idx(bodies[j].parent);
-      const double m = subspace(bodies[j]).dot(force);
+      const double m = detail::subspace_dot(bodies[j], force);
       data.mass(col(i), col(j)) = m;
       data.mass(col(j), col(i)) = m;
     }
+    const int p = bodies[i].parent;
+    if (p >= 0) data.composite[idx(p)] += data.composite[i].in_parent(data.parent_to_body[i]);
   }
   return data.mass;
 }
@@ -135,8 +140,8 @@ const Eigen::VectorXd& aba(const Model& model, Data& data, const VecRef& q, cons
     const Body& b = bodies[i];
     const Vector6 s = subspace(b);
     data.u_vec[i].noalias() = data.articulated[i] * s;
-    data.d_inv[i] = 1.0 / s.dot(data.u_vec[i]);
-    data.u[i] = tau[col(i)] - s.dot(data.p_a[i]);
+    data.d_inv[i] = 1.0 / detail::subspace_dot(b, data.u_vec[i]);
+    data.u[i] = tau[col(i)] - detail::subspace_dot(b, data.p_a[i]);
     if (b.parent < 0) continue;
     const Matrix6 ia = data.articulated[i] - data.u_vec[i] * data.u_vec[i].transpose() * data.d_inv[i];
     const Vector6 pa = data.p_a[i] + ia * data.c[i] + data.u_vec[i] * (data.u[i] * data.d_inv[i]);

@@ -102,6 +102,11 @@ void Model::add_link(const LinkSpec& link) {
   body.parent = parent_body;
   body.tree = placement;
   body.axis = link.joint.axis.normalized();
+  for (int k = 0; k < 3; ++k) {
+    if (std::abs(body.axis[k]) == 1.0 && body.axis[(k + 1) % 3] == 0.0 && body.axis[(k + 2) % 3] == 0.0) {
+      body.axis_index = k;
+    }
+  }
   body.limits = link.joint.limits;
   if (body.type == JointType::kContinuous) {
     body.limits.lower = -std::numeric_limits<double>::infinity();

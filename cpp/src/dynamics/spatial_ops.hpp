@@ -2,6 +2,7 @@
 // Inline spatial-vector operations of the recursive algorithms (six-vectors linear part first).
 // X places a child frame in its parent: x_parent = R x_child + p.
 #include <Eigen/Geometry>
+#include <cmath>
 
 #include "servoloop/dynamics/model.hpp"
 
@@ -88,11 +89,45 @@ inline Vector6 subspace(const Body& b) noexcept {
   return s;
 }
 
+/// S' f: the component of a force (or the generalized force) along the joint's subspace.
+inline double subspace_dot(const Body& b, const Vector6& f) noexcept {
+  const int offset = b.type == JointType::kPrismatic ? 0 : 3;
+  if (b.axis_index >= 0) return b.axis[b.axis_index] * f[offset + b.axis_index];
+  return b.axis.dot(f.segment<3>(offset));
+}
+
+/// I S: the momentum of a body moving at unit speed along the joint (Inertia::momentum(S)).
+inline Vector6 momentum_along(const Inertia& inertia, const Body& b) noexcept {
+  Vector6 h;
+  if (b.type == JointType::kPrismatic) {
+    h.head<3>() = inertia.mass_kg * b.axis;
+    h.tail<3>() = inertia.first_moment.cross(b.axis);
+  } else if (b.axis_index >= 0) {
+    const double sign = b.axis[b.axis_index];
+    h.head<3>() = -sign * inertia.first_moment.cross(Vector3::Unit(b.axis_index));
+    h.tail<3>() = sign * inertia.rotational_origin.col(b.axis_index);
+  } else {
+    h.head<3>() = -inertia.first_moment.cross(b.axis);
+    h.tail<3>().noalias() = inertia.rotational_origin * b.axis;
+  }
+  return h;
+}
+
 /// Placement of the body frame in its parent body frame at coordinate q.
 inline Transform joint_placement(const Body& b, double q) noexcept {
   Transform x = b.tree;
   if (b.type == JointType::kPrismatic) {
     x.translation += b.tree.rotation * (b.axis * q);
+  } else if (b.axis_index >= 0) {
+    // Rotation by angle about +-e_k: columns a, b of the tree rotation turn in their plane.
+    const int k = b.axis_index;
+    const int ia = (k + 1) % 3;
+    const int ib = (k + 2) % 3;
+    const double angle = b.axis[k] * q;
+    const double c = std::cos(angle);
+    const double s = std::sin(angle);
+    x.rotation.col(ia) = c * b.tree.rotation.col(ia) + s * b.tree.rotation.col(ib);
+    x.rotation.col(ib) = c * b.tree.rotation.col(ib) - s * b.tree.rotation.col(ia);
   } else {
     x.rotation = b.tree.rotation * Eigen::AngleAxisd(q, b.axis).toRotationMatrix();
   }

@@ -130,4 +130,55 @@ TEST(DynamicsModel, FixedLinkMassMergesIntoItsBody) {
   EXPECT_FALSE(m_welded.isApprox(m_plain, 1e-6));
 }
 
+// A chain whose joint axes are coordinate axes of either sign, revolute and prismatic: Model
+// marks them (Body::axis_index) and the algorithms take their fast path.
+Model coordinate_axis_chain(double tilt) {
+  // tilt moves each axis off its coordinate axis by that much (0: exactly on it).
+  const Vector3 axes[4] = {{tilt, 0, 1}, {0, -1, tilt}, {1, tilt, 0}, {tilt, 0, -1}};
+  const JointType types[4] = {JointType::kRevolute, JointType::kContinuous, JointType::kRevolute,
+                              JointType::kPrismatic};
+  const char* links[4] = {"l0", "l1", "l2", "l3"};
+  const char* joints[4] = {"j0", "j1", "j2", "j3"};
+  Model m("base");
+  std::string parent = "base";
+  for (int i = 0; i < 4; ++i) {
+    Matrix3 inertia;
+    inertia << 0.05 + 0.01 * i, 0.002, -0.001, 0.002, 0.04, 0.003, -0.001, 0.003, 0.03;
+    const std::string name = links[i];
+    m.add_link({name, parent,
+                {joints[i], types[i],
+                 Transform::from_xyz_rpy({0.1, 0.05 * i, 0.2}, {0.3 * i, -0.2, 0.1 + 0.4 * i}), axes[i], {}},
+                {1.0 + i, Vector3(0.05, -0.02 * i, 0.1), inertia}});
+    parent = name;
+  }
+  return m;
+}
+
+TEST(DynamicsModel, CoordinateAxesTakeTheFastPathAndAgreeWithTheGeneralFormula) {
+  const Model exact = coordinate_axis_chain(0.0);
+  // 1e-300 keeps the axis (to rounding) but not exactly on a coordinate axis: the general path.
+  const Model general = coordinate_axis_chain(1e-300);
+  for (int i = 0; i < 4; ++i) {
+    const int want = i == 1 ? 1 : (i == 2 ? 0 : 2);
+    EXPECT_EQ(exact.bodies()[static_cast<std::size_t>(i)].axis_index, want) << i;
+    EXPECT_EQ(general.bodies()[static_cast<std::size_t>(i)].axis_index, -1) << i;
+  }
+  Data de(exact), dg(general);
+  const Eigen::Vector4d q(0.7, -1.3, 2.1, 0.15), qd(0.4, -0.9, 1.5, -0.3), qdd(-2.0, 0.5, 1.1, 0.8);
+  const Eigen::Vector4d tau(1.5, -0.4, 0.9, 2.0);
+  const auto same = [](const auto& a, const auto& b) { return (a - b).cwiseAbs().maxCoeff() < 1e-12; };
+  EXPECT_TRUE(same(crba(exact, de, q), crba(general, dg, q)));
+  EXPECT_TRUE(same(rnea(exact, de, q, qd, qdd), rnea(general, dg, q, qd, qdd)));
+  EXPECT_TRUE(same(aba(exact, de, q, qd, tau), aba(general, dg, q, qd, tau)));
+  EXPECT_TRUE(same(coriolis_matrix(exact, de, q, qd), coriolis_matrix(general, dg, q, qd)));
+  forward_kinematics(exact, de, q);
+  forward_kinematics(general, dg, q);
+  EXPECT_TRUE(same(de.link_placements.back().matrix(), dg.link_placements.back().matrix()));
+  // CRBA is the inertia of RNEA: M qdd = rnea(q, 0, qdd) - rnea(q, 0, 0) on the fast path too.
+  const Eigen::Vector4d zero = Eigen::Vector4d::Zero();
+  const Eigen::Vector4d bias = rnea(exact, de, q, zero, zero);
+  const Eigen::Vector4d mqdd = rnea(exact, de, q, zero, qdd) - bias;
+  EXPECT_TRUE(same(crba(exact, de, q) * qdd, mqdd));
+}
+
 }  // namespace

@@ -59,6 +59,9 @@ struct Body {
   int parent = -1;           ///< parent body index, -1 for the fixed base
   Transform tree;            ///< joint frame in the parent body frame at q = 0
   Vector3 axis = Vector3::UnitX();
+  /// k when axis is +e_k or -e_k (a coordinate axis of the joint frame), else -1: the algorithms
+  /// then skip the general axis-angle formula and the zeros of the motion subspace.
+  int axis_index = -1;
   JointLimits limits;
   Inertia inertia;           ///< this body and every link fixed to it, about the joint frame
 };
