@@ -1,8 +1,10 @@
 #include "servoloop/lti/riccati.hpp"
 
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 #include "lti/checks.hpp"
 #include "lti/schur.hpp"
@@ -13,8 +15,10 @@ namespace servoloop::lti {
 namespace {
 
 constexpr double kEps = std::numeric_limits<double>::epsilon();
+constexpr double kTiny = std::numeric_limits<double>::min();
 constexpr int kNewtonSteps = 10;
 constexpr int kMaxDoublings = 100;
+constexpr int kMaxSmithSteps = 60;
 
 Matrix symmetric(const Matrix& X) { return 0.5 * (X + X.transpose()); }
 
@@ -79,18 +83,60 @@ Matrix dare_lhs(const Reduced& p, const Matrix& X) {
   return p.A.transpose() * X * p.A - X - p.A.transpose() * X * p.B * K + p.Q;
 }
 
+// Smith's doubling for the Stein equation D = F' D F + W (rho(F) < 1): after k steps D holds the
+// first 2^k terms of sum (F')^j W F^j, three products per step. False if it does not converge.
+bool smith_stein(Matrix F, const Matrix& W, Matrix& D) {
+  D = W;
+  for (int k = 0; k < kMaxSmithSteps; ++k) {
+    const Matrix term = F.transpose() * D * F;
+    D += term;
+    if (!D.allFinite()) return false;
+    if (term.norm() <= kEps * D.norm()) return true;
+    F = F * F;
+  }
+  return false;
+}
+
+// D with Ac' D Ac - D + W = 0: Smith's doubling, or Bartels-Stewart when Ac is too close to the
+// unit circle for the doubling to converge.
+Matrix stein_correction(const Matrix& Ac, const Matrix& W) {
+  Matrix D;
+  if (smith_stein(Ac, W, D)) return D;
+  return detail::solve_stein_t(Ac, W);
+}
+
+// D with Ac' D + D Ac + W = 0 (Ac stable): the Cayley transform F = (Ac + pI)(Ac - pI)^-1 turns it
+// into the Stein equation D = F' D F + 2p (Ac' - pI)^-1 W (Ac - pI)^-1; then as stein_correction.
+Matrix lyapunov_correction(const Matrix& Ac, const Matrix& W) {
+  const Eigen::Index n = Ac.rows();
+  const double p = std::max(Ac.norm() / std::sqrt(static_cast<double>(n)), kTiny);
+  Matrix shifted = Ac;
+  shifted.diagonal().array() -= p;
+  const Eigen::PartialPivLU<Matrix> lu(shifted);  // Ac - pI: invertible for stable Ac
+  Matrix plus = Ac;
+  plus.diagonal().array() += p;
+  const Matrix F = lu.solve(plus);  // (Ac - pI)^-1 (Ac + pI) = (Ac + pI)(Ac - pI)^-1: they commute
+  const Matrix right = lu.solve(Matrix::Identity(n, n));    // (Ac - pI)^-1
+  const Matrix Wc = symmetric(2.0 * p * right.transpose() * W * right);
+  Matrix D;
+  if (smith_stein(F, Wc, D)) return D;
+  return detail::solve_lyapunov_t(Ac, W);
+}
+
 // Newton steps on the residual: solve the linear (Lyapunov/Stein) equation for the correction.
-// Each costs O(n^3) and recovers digits the subspace or doubling method lost to conditioning.
-// Newton is not monotone in the residual from a rough start, so a step that does not improve is
-// still taken, and the best iterate is returned once two steps in a row have not improved it.
+// Each costs O(n^3) and recovers digits the doubling (or subspace) method lost to conditioning.
+// No step is taken once the residual is at `floor` (the rounding level of the terms it cancels,
+// where a step cannot improve it). Newton is not monotone in the residual from a rough start, so
+// a step that does not improve is still taken, and the best iterate is returned once two steps in
+// a row have not improved it.
 template <class Lhs, class Correct>
-Matrix refine(const Matrix& X0, Lhs&& lhs, Correct&& correct) {
+Matrix refine(const Matrix& X0, double floor, Lhs&& lhs, Correct&& correct) {
   Matrix X = X0;
   Matrix res = lhs(X);
   Matrix best = X;
   double best_norm = res.norm();
   int stalled = 0;
-  for (int k = 0; k < kNewtonSteps && best_norm > 0.0; ++k) {
+  for (int k = 0; k < kNewtonSteps && best_norm > floor; ++k) {
     Matrix Xn = symmetric(X + correct(X, res));
     if (!Xn.allFinite()) break;
     X = std::move(Xn);
@@ -111,7 +157,82 @@ Matrix refine(const Matrix& X0, Lhs&& lhs, Correct&& correct) {
   return best;
 }
 
-Matrix care_solve(const Reduced& p) {
+// How the Newton corrections are solved: kFast by doubling (Smith, after a Cayley transform for
+// the CARE), kExact by Bartels-Stewart on the complex Schur form (several times slower).
+enum class Correction { kFast, kExact };
+
+// Size of the terms the CARE / DARE residual at X cancels: eps times it is its rounding level.
+double care_terms(const Reduced& p, const Matrix& X) {
+  return p.Q.norm() + 2.0 * (p.A.transpose() * X).norm() + (X * p.G * X).norm();
+}
+
+double dare_terms(const Reduced& p, const Matrix& X) {
+  const Matrix AtX = p.A.transpose() * X;
+  return p.Q.norm() + X.norm() + 2.0 * (AtX * p.A).norm() + (AtX * p.B * dare_gain(p, X)).norm();
+}
+
+Matrix care_refine(const Reduced& p, const Matrix& X0, Correction how) {
+  return refine(X0, kEps * care_terms(p, X0), [&](const Matrix& X) { return care_lhs(p, X); },
+                [&](const Matrix& X, const Matrix& res) {
+                  const Matrix Ac = p.A - p.G * X;
+                  return how == Correction::kFast ? lyapunov_correction(Ac, res) : detail::solve_lyapunov_t(Ac, res);
+                });
+}
+
+Matrix dare_refine(const Reduced& p, const Matrix& X0, Correction how) {
+  return refine(X0, kEps * dare_terms(p, X0), [&](const Matrix& X) { return dare_lhs(p, X); },
+                [&](const Matrix& X, const Matrix& res) {
+                  const Matrix Ac = p.A - p.B * dare_gain(p, X);
+                  return how == Correction::kFast ? stein_correction(Ac, res) : detail::solve_stein_t(Ac, res);
+                });
+}
+
+// Structure-preserving doubling (Chu, Fan, Lin 2005) on X = H + A' X (I + G X)^-1 A with G, H >= 0:
+// A+ = A (I + GH)^-1 A, G+ = G + A (I + GH)^-1 G A', H+ = H + A' H (I + GH)^-1 A; H -> X
+// quadratically. Empty when it does not converge (a closed-loop pole on the unit circle).
+std::optional<Matrix> doubling(Matrix Ak, Matrix Gk, Matrix Hk) {
+  const Eigen::Index n = Ak.rows();
+  Matrix W(n, n);
+  for (int k = 0; k < kMaxDoublings; ++k) {
+    W.noalias() = Gk * Hk;
+    W.diagonal().array() += 1.0;
+    const Eigen::PartialPivLU<Matrix> lu(W);
+    const Matrix V1 = lu.solve(Ak);
+    const Matrix V2 = lu.solve(Gk);
+    Matrix Hn = symmetric(Hk + Ak.transpose() * Hk * V1);
+    Gk = symmetric(Gk + Ak * V2 * Ak.transpose());
+    Ak = Ak * V1;
+    const double change = (Hn - Hk).norm();
+    Hk = std::move(Hn);
+    if (!Hk.allFinite()) return std::nullopt;
+    if (change <= 1e2 * kEps * std::max(1.0, Hk.norm())) return Hk;
+  }
+  return std::nullopt;
+}
+
+// The CARE as a doubling problem (Chu, Fan, Lin, Wang 2004): the Cayley transform
+// (H - gI)^-1 (H + gI) of the Hamiltonian maps its stable eigenvalues lambda to
+// (lambda + g) / (lambda - g) inside the unit circle and has the same stable subspace [I; X].
+// Written in the doubling's form it gives, with Ag = A - gI and V = Ag + G Ag^-T Q,
+// A0 = I + 2g V^-1, G0 = 2g V^-1 G Ag^-T, H0 = 2g V^-T Q Ag^-1. g above the size of A keeps Ag
+// well conditioned (V = Ag (I + Ag^-1 G Ag^-T Q) is then invertible too).
+std::optional<Matrix> care_doubling(const Reduced& p) {
+  const double g = std::max({p.A.norm(), std::sqrt(p.G.norm() * p.Q.norm()), kTiny});
+  Matrix Ag = p.A;
+  Ag.diagonal().array() -= g;
+  const Matrix AgInv = Ag.partialPivLu().inverse();
+  const Matrix VInv = Matrix(Ag + p.G * AgInv.transpose() * p.Q).partialPivLu().inverse();
+  Matrix A0 = 2.0 * g * VInv;
+  A0.diagonal().array() += 1.0;
+  const Matrix G0 = symmetric(2.0 * g * VInv * p.G * AgInv.transpose());
+  const Matrix H0 = symmetric(2.0 * g * VInv.transpose() * p.Q * AgInv);
+  if (!A0.allFinite() || !G0.allFinite() || !H0.allFinite()) return std::nullopt;
+  return doubling(std::move(A0), G0, H0);
+}
+
+// The stable invariant subspace of the Hamiltonian from its ordered complex Schur form: slower
+// than the doubling, and the path that names why there is no solution.
+Matrix care_schur(const Reduced& p) {
   const Eigen::Index n = p.A.rows();
   Matrix H(2 * n, 2 * n);
   H << p.A, -p.G, -p.Q, -p.A.transpose();
@@ -133,54 +254,81 @@ Matrix care_solve(const Reduced& p) {
   const detail::CMatrix U21 = s.U.bottomLeftCorner(n, n);
   // X = U21 U11^-1, computed as the solution of U11^T X^T = U21^T.
   const detail::CMatrix Xc = U11.transpose().fullPivLu().solve(U21.transpose()).transpose();
-  const Matrix X0 = symmetric(Xc.real());
-  return refine(
-      X0, [&](const Matrix& X) { return care_lhs(p, X); },
-      [&](const Matrix& X, const Matrix& res) {
-        return detail::solve_lyapunov_t(p.A - p.G * X, res);
-      });
+  return care_refine(p, symmetric(Xc.real()), Correction::kExact);
+}
+
+// Relative residual (over the terms it cancels) up to which the fast path's answer is kept. Above
+// it, on problems so ill conditioned that the fast corrections could not reach the rounding level,
+// the slower exact path runs as well and the smaller residual wins: the fast path never returns a
+// worse residual than the exact one would have.
+constexpr double kAcceptRelative = 1e-12;
+
+template <class Lhs, class Terms, class Exact>
+Matrix better_of(Matrix fast, Lhs&& lhs, Terms&& terms, Exact&& exact) {
+  const double r = lhs(fast).norm();
+  if (r <= kAcceptRelative * terms(fast)) return fast;
+  Matrix slow = exact();
+  return lhs(slow).norm() < r ? slow : fast;
+}
+
+Matrix care_solve(const Reduced& p) {
+  std::optional<Matrix> X0 = care_doubling(p);
+  if (!X0) return care_schur(p);
+  return better_of(
+      care_refine(p, *X0, Correction::kFast), [&](const Matrix& X) { return care_lhs(p, X); },
+      [&](const Matrix& X) { return care_terms(p, X); }, [&] { return care_schur(p); });
 }
 
 Matrix dare_solve(const Reduced& p) {
-  const Eigen::Index n = p.A.rows();
-  const Matrix I = Matrix::Identity(n, n);
-  // Structure-preserving doubling (Chu, Fan, Lin 2005): H_k -> X quadratically.
-  Matrix Ak = p.A, Gk = p.G, Hk = p.Q;
-  bool converged = false;
-  for (int k = 0; k < kMaxDoublings; ++k) {
-    Eigen::PartialPivLU<Matrix> W(I + Gk * Hk);
-    const Matrix V1 = W.solve(Ak);
-    const Matrix V2 = W.solve(Gk);
-    Matrix Hn = symmetric(Hk + Ak.transpose() * Hk * V1);
-    Gk = symmetric(Gk + Ak * V2 * Ak.transpose());
-    Ak = Ak * V1;
-    const double change = (Hn - Hk).norm();
-    Hk = std::move(Hn);
-    if (!Hk.allFinite()) break;
-    if (change <= 1e2 * kEps * std::max(1.0, Hk.norm())) {
-      converged = true;
-      break;
-    }
-  }
-  if (!converged) {
+  std::optional<Matrix> X0 = doubling(p.A, p.G, p.Q);
+  if (!X0) {
     throw DesignError("dare: the doubling iteration did not converge: the closed loop would "
                       "have a pole on the unit circle (a mode of A on it is unobservable from Q)");
   }
-  return refine(
-      Hk, [&](const Matrix& X) { return dare_lhs(p, X); },
-      [&](const Matrix& X, const Matrix& res) {
-        const Matrix Ac = p.A - p.B * dare_gain(p, X);
-        return detail::solve_stein_t(Ac, res);
-      });
+  return better_of(
+      dare_refine(p, *X0, Correction::kFast), [&](const Matrix& X) { return dare_lhs(p, X); },
+      [&](const Matrix& X) { return dare_terms(p, X); }, [&] { return dare_refine(p, *X0, Correction::kExact); });
+}
+
+bool stable(const Complex& z, bool discrete) { return discrete ? std::abs(z) < 1.0 : z.real() < 0.0; }
+
+bool stable(const ComplexVector& L, bool discrete) {
+  return std::all_of(L.begin(), L.end(), [&](const Complex& z) { return stable(z, discrete); });
 }
 
 void require_stable_closed_loop(const ComplexVector& L, bool discrete, const char* who) {
   for (const Complex& z : L) {
-    if (discrete ? !(std::abs(z) < 1.0) : !(z.real() < 0.0)) {
+    if (!stable(z, discrete)) {
       throw DesignError(std::string(who) + ": no stabilizing solution: closed-loop eigenvalue " +
                         format_complex(z) + " is not stable");
     }
   }
+}
+
+// A stabilizing solution proves (A, B) stabilizable, so the staircase that names an
+// unstabilizable mode runs only when it can matter: when the solve fails, or when a closed-loop
+// pole lies within the guard band of the stability boundary (an uncontrollable mode stays a pole
+// of A - BG whatever G). Either way its error, when it has one, comes first, as it always did.
+template <class Solve>
+Matrix solve_explained(const Matrix& A, const Matrix& B, bool discrete, const char* who, Solve&& solve) {
+  try {
+    return solve();
+  } catch (const DesignError&) {
+    require_stabilizable(A, B, discrete, who);
+    throw;
+  }
+}
+
+void check_closed_loop(const Matrix& A, const Matrix& B, const ComplexVector& L, bool discrete,
+                       const char* who) {
+  const double scale = A.norm();
+  for (const Complex& z : L) {
+    if (is_unstable_mode(z, discrete, scale)) {
+      require_stabilizable(A, B, discrete, who);
+      break;
+    }
+  }
+  require_stable_closed_loop(L, discrete, who);
 }
 
 }  // namespace
@@ -188,27 +336,33 @@ void require_stable_closed_loop(const ComplexVector& L, bool discrete, const cha
 RiccatiSolution care(const Matrix& A, const Matrix& B, const Matrix& Q, const Matrix& R,
                      const Matrix& N) {
   const Reduced p = reduce(A, B, Q, R, N, "care");
-  require_stabilizable(A, B, false, "care");
-  RiccatiSolution s;
-  s.X = care_solve(p);
   const Matrix Nf = cross_or_zero(N, A.rows(), B.cols());
-  s.G = p.Rllt.solve(B.transpose() * s.X + Nf.transpose());
-  s.L = sorted_eigenvalues(A - B * s.G);
-  require_stable_closed_loop(s.L, false, "care");
+  RiccatiSolution s;
+  const auto finish = [&](Matrix X) {
+    s.X = std::move(X);
+    s.G = p.Rllt.solve(B.transpose() * s.X + Nf.transpose());
+    s.L = sorted_eigenvalues(A - B * s.G);
+  };
+  finish(solve_explained(A, B, false, "care", [&] { return care_solve(p); }));
+  if (!stable(s.L, false)) {
+    // The doubling's answer does not stabilize: the Schur path says why (an eigenvalue of the
+    // Hamiltonian on the axis), or finds the stabilizing solution the doubling missed.
+    finish(solve_explained(A, B, false, "care", [&] { return care_schur(p); }));
+  }
+  check_closed_loop(A, B, s.L, false, "care");
   return s;
 }
 
 RiccatiSolution dare(const Matrix& A, const Matrix& B, const Matrix& Q, const Matrix& R,
                      const Matrix& N) {
   const Reduced p = reduce(A, B, Q, R, N, "dare");
-  require_stabilizable(A, B, true, "dare");
   RiccatiSolution s;
-  s.X = dare_solve(p);
+  s.X = solve_explained(A, B, true, "dare", [&] { return dare_solve(p); });
   const Matrix Nf = cross_or_zero(N, A.rows(), B.cols());
   const Matrix S = symmetric(B.transpose() * s.X * B + R);
   s.G = S.llt().solve(B.transpose() * s.X * A + Nf.transpose());
   s.L = sorted_eigenvalues(A - B * s.G);
-  require_stable_closed_loop(s.L, true, "dare");
+  check_closed_loop(A, B, s.L, true, "dare");
   return s;
 }
 

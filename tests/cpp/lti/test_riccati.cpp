@@ -141,3 +141,59 @@ TEST(Riccati, LqeAndDlqeGains) {
   EXPECT_NEAR(c.P(0, 0), 1.0, 1e-14);
   EXPECT_NEAR(c.L(0, 0), 1.0, 1e-14);
 }
+
+// Every way a design fails is named as it was before the doubling became the first path: the
+// stabilizability check (which now runs only after a failed or doubtful solve) and the Schur path
+// (which now runs only when the doubling fails) still give their own reasons.
+TEST(Riccati, FailuresNameTheirCauseWhicheverPathFindsThem) {
+  const auto message = [](auto&& design) -> std::string {
+    try {
+      design();
+    } catch (const DesignError& e) {
+      return e.what();
+    }
+    return "no DesignError";
+  };
+  const Matrix I1 = Matrix::Identity(1, 1), I2 = Matrix::Identity(2, 2), Z2 = Matrix::Zero(2, 2);
+  Matrix B(2, 1);
+  B << 0, 1;
+  Matrix oscillator(2, 2);
+  oscillator << 0, 1, -1, 0;  // controllable, on the axis, unseen by Q = 0
+  EXPECT_NE(message([&] { lqr(oscillator, B, Z2, I1); }).find("Hamiltonian has the eigenvalue 0-1j on the imaginary axis"),
+            std::string::npos);
+  Matrix rotation(2, 2);
+  rotation << std::cos(0.3), -std::sin(0.3), std::sin(0.3), std::cos(0.3);
+  EXPECT_NE(message([&] { dlqr(rotation, B, Z2, I1); }).find("closed-loop eigenvalue 0.955336-0.29552j is not stable"),
+            std::string::npos);
+  Matrix axis(2, 2);
+  axis << 0, 0, 0, -1;  // uncontrollable mode at 0
+  EXPECT_NE(message([&] { lqr(axis, B, I2, I1); }).find("not stabilizable: the mode at 0 is uncontrollable"),
+            std::string::npos);
+  Matrix guard(2, 2);
+  guard << -1e-14, 0, 0, -1;  // stable, but inside the guard band of the axis
+  EXPECT_NE(message([&] { lqr(guard, B, I2, I1); }).find("not stabilizable: the mode at -1e-14 is uncontrollable"),
+            std::string::npos);
+  Matrix circle(2, 2);
+  circle << 1.0, 0, 0, 0.5;  // uncontrollable mode on the unit circle
+  EXPECT_NE(message([&] { dlqr(circle, B, I2, I1); }).find("not stabilizable: the mode at 1 is uncontrollable"),
+            std::string::npos);
+}
+
+// Whichever path found it, X spans the Hamiltonian's stable invariant subspace, as the Schur path defines it.
+TEST(Riccati, TheSolutionSpansTheStableInvariantSubspace) {
+  std::mt19937 rng(7);
+  for (int n : {3, 8, 16}) {
+    const Matrix A = random_matrix(rng, n, n), B = random_matrix(rng, n, 2);
+    const Matrix Q = Matrix::Identity(n, n), R = Matrix::Identity(2, 2);
+    const RiccatiSolution c = care(A, B, Q, R);
+    // The stable invariant subspace of the Hamiltonian: [I; X] spans it, so H [I; X] = [I; X] (A - GX).
+    const Matrix G = B * B.transpose();
+    Matrix H(2 * n, 2 * n);
+    H << A, -G, -Q, -A.transpose();
+    Matrix basis(2 * n, n);
+    basis << Matrix::Identity(n, n), c.X;
+    const Matrix Ac = A - G * c.X;
+    EXPECT_LT((H * basis - basis * Ac).norm(), 1e-9 * (1.0 + c.X.norm()) * H.norm()) << n;
+    for (const Complex& z : c.L) EXPECT_LT(z.real(), 0.0);
+  }
+}
