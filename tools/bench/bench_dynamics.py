@@ -21,6 +21,7 @@ from collections import defaultdict
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
+GOAL_RATIO = 1.0  # servoloop's time over the best Pinocchio convention's, at most (issue: ahead of every peer)
 
 
 def cmeel_prefix() -> str:
@@ -58,13 +59,13 @@ def main() -> None:
         return
     libs = ["servoloop", "pinocchio", "pinocchio_world"]
     print(f"{platform.processor() or platform.machine()}, {platform.python_implementation()} harness; ns per call (median)")
-    print(f"| model | algorithm | {' | '.join(libs)} | servoloop / best Pinocchio |")
-    print("|---|---|" + "---:|" * (len(libs) + 1))
+    print(f"| model | algorithm | {' | '.join(libs)} | servoloop / best Pinocchio | goal |")
+    print("|---|---|" + "---:|" * (len(libs) + 2))
     for (model, algo), row in table.items():
         cells = [f"{row[l]:.0f}" if l in row else "-" for l in libs]
         pins = [row[l] for l in libs[1:] if l in row]
         ratio = f"{row['servoloop'] / min(pins):.2f}" if pins else "-"
-        print(f"| {model} | {algo} | {' | '.join(cells)} | {ratio} |")
+        print(f"| {model} | {algo} | {' | '.join(cells)} | {ratio} | {GOAL_RATIO:.2f} |")
 
 
 if __name__ == "__main__":

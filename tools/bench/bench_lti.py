@@ -3,7 +3,7 @@
 (servoloop._core.lti and servoloop.lti) and python-control (and SciPy, to which python-control
 delegates without slycot) in one run, on the same matrices, with the accuracy of each.
 
-    python tools/bench/bench_lti.py --cpp build/<dir>/tools/bench/bench_lti [--sizes 2 6 12] [--json]
+    python tools/bench/bench_lti.py --cpp build/<dir>/tools/bench/bench_lti [--sizes 2 6 12 24] [--json]
 
 Times are MEDIANS over repeated timed batches (each batch repeats a call until it has lasted
 about --batch-ms; the median of the per-call times over up to --batches batches, at least
@@ -59,6 +59,9 @@ from servoloop._core import lti as core
 CASES = ("lqr", "dlqr", "place", "c2d", "kalman")
 IMPLS = ("C++", "_core.lti", "servoloop.lti", "python-control", "SciPy")
 LD = np.longdouble
+# The speed goals (python-control's time over the C++ time, at least): the Riccati designs at
+# every size (issue 18); the other cases have none beyond staying ahead.
+GOALS = {"lqr": ">= 10x", "dlqr": ">= 10x"}
 DT = 0.01
 STEPS = 200
 
@@ -369,14 +372,14 @@ def markdown(rows: list[dict]) -> str:
         return text if not w else f"{text} [{notes.setdefault(w, len(notes) + 1)}]"
 
     out = ["| n (m) | case | " + " | ".join(f"{i} [us]" for i in IMPLS) +
-           " | p-c / C++ | p-c / servoloop.lti | error C++ | error servoloop.lti | error p-c | error SciPy |",
-           "|---|---|" + "---:|" * (len(IMPLS) + 6)]
+           " | p-c / C++ | goal | p-c / servoloop.lti | error C++ | error servoloop.lti | error p-c | error SciPy |",
+           "|---|---|" + "---:|" * (len(IMPLS) + 7)]
     for r in rows:
         t, e = r["time_us"], r["error"]
         pc = t.get("python-control")
         ratio = lambda impl: f"{pc / t[impl]:.1f}x" if pc and impl in t else ""
         out.append(f"| {r['n']} ({r['m']}) | {label[r['case']]} | " + " | ".join(cell(r, i) for i in IMPLS) +
-                   f" | {ratio('C++')} | {ratio('servoloop.lti')} | " +
+                   f" | {ratio('C++')} | {GOALS.get(r['case'], '')} | {ratio('servoloop.lti')} | " +
                    " | ".join(fmt_err(e.get(i)) for i in ("C++", "servoloop.lti", "python-control", "SciPy")) + " |")
     spread = max(s for r in rows for s in r["spread"].values())
     out.append(f"\nLargest interquartile range of a case: {100 * spread:.0f}% of its median.")
@@ -395,7 +398,7 @@ def cpu_model() -> str:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cpp", help="path of the bench_lti executable (C++ figures; left out without it)")
-    ap.add_argument("--sizes", type=int, nargs="+", default=[2, 6, 12], help="state dimensions n")
+    ap.add_argument("--sizes", type=int, nargs="+", default=[2, 6, 12, 24], help="state dimensions n")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="time batches with the thread's CPU time (default) or the wall clock")

@@ -19,6 +19,7 @@ constexpr double kTiny = std::numeric_limits<double>::min();
 constexpr int kNewtonSteps = 10;
 constexpr int kMaxDoublings = 100;
 constexpr int kMaxSmithSteps = 60;
+constexpr double kMinRcond = 1e-8;  // of the Cayley transform's factors, else another shift
 
 Matrix symmetric(const Matrix& X) { return 0.5 * (X + X.transpose()); }
 
@@ -129,8 +130,14 @@ Matrix lyapunov_correction(const Matrix& Ac, const Matrix& W) {
 // where a step cannot improve it). Newton is not monotone in the residual from a rough start, so
 // a step that does not improve is still taken, and the best iterate is returned once two steps in
 // a row have not improved it.
+struct Refined {
+  Matrix X;
+  double residual;  ///< Frobenius norm of the equation's left-hand side at X
+  double terms;     ///< norm of the terms that residual cancels (its rounding level over eps)
+};
+
 template <class Lhs, class Correct>
-Matrix refine(const Matrix& X0, double floor, Lhs&& lhs, Correct&& correct) {
+Refined refine(const Matrix& X0, double terms, double floor, Lhs&& lhs, Correct&& correct) {
   Matrix X = X0;
   Matrix res = lhs(X);
   Matrix best = X;
@@ -154,7 +161,7 @@ Matrix refine(const Matrix& X0, double floor, Lhs&& lhs, Correct&& correct) {
       if (++stalled >= 2) break;
     }
   }
-  return best;
+  return {std::move(best), best_norm, terms};
 }
 
 // How the Newton corrections are solved: kFast by doubling (Smith, after a Cayley transform for
@@ -171,16 +178,26 @@ double dare_terms(const Reduced& p, const Matrix& X) {
   return p.Q.norm() + X.norm() + 2.0 * (AtX * p.A).norm() + (AtX * p.B * dare_gain(p, X)).norm();
 }
 
-Matrix care_refine(const Reduced& p, const Matrix& X0, Correction how) {
-  return refine(X0, kEps * care_terms(p, X0), [&](const Matrix& X) { return care_lhs(p, X); },
+// Residual level at which the refinement stops, in eps times the terms. A fast CARE correction (a
+// Cayley transform and a Smith doubling) costs about a third of the whole design at n = 12, so the
+// CARE stops at 64: on tools/bench/bench_lti.py's n = 12 problem that is 90 us and a long-double
+// residual of 1.9e-11 (SciPy 9.0e-11), where going on to 1 costs 172 us for 3.5e-12. The DARE's
+// corrections are cheaper and go to 1, the exact ones (Schur path) too.
+constexpr double kCareFastFloorUlps = 64.0;
+
+Refined care_refine(const Reduced& p, const Matrix& X0, Correction how) {
+  const double terms = care_terms(p, X0);
+  const double floor = (how == Correction::kFast ? kCareFastFloorUlps : 1.0) * kEps * terms;
+  return refine(X0, terms, floor, [&](const Matrix& X) { return care_lhs(p, X); },
                 [&](const Matrix& X, const Matrix& res) {
                   const Matrix Ac = p.A - p.G * X;
                   return how == Correction::kFast ? lyapunov_correction(Ac, res) : detail::solve_lyapunov_t(Ac, res);
                 });
 }
 
-Matrix dare_refine(const Reduced& p, const Matrix& X0, Correction how) {
-  return refine(X0, kEps * dare_terms(p, X0), [&](const Matrix& X) { return dare_lhs(p, X); },
+Refined dare_refine(const Reduced& p, const Matrix& X0, Correction how) {
+  const double terms = dare_terms(p, X0);
+  return refine(X0, terms, kEps * terms, [&](const Matrix& X) { return dare_lhs(p, X); },
                 [&](const Matrix& X, const Matrix& res) {
                   const Matrix Ac = p.A - p.B * dare_gain(p, X);
                   return how == Correction::kFast ? stein_correction(Ac, res) : detail::solve_stein_t(Ac, res);
@@ -216,12 +233,15 @@ std::optional<Matrix> doubling(Matrix Ak, Matrix Gk, Matrix Hk) {
 // Written in the doubling's form it gives, with Ag = A - gI and V = Ag + G Ag^-T Q,
 // A0 = I + 2g V^-1, G0 = 2g V^-1 G Ag^-T, H0 = 2g V^-T Q Ag^-1. g above the size of A keeps Ag
 // well conditioned (V = Ag (I + Ag^-1 G Ag^-T Q) is then invertible too).
-std::optional<Matrix> care_doubling(const Reduced& p) {
-  const double g = std::max({p.A.norm(), std::sqrt(p.G.norm() * p.Q.norm()), kTiny});
+std::optional<Matrix> care_doubling(const Reduced& p, double g) {
   Matrix Ag = p.A;
   Ag.diagonal().array() -= g;
-  const Matrix AgInv = Ag.partialPivLu().inverse();
-  const Matrix VInv = Matrix(Ag + p.G * AgInv.transpose() * p.Q).partialPivLu().inverse();
+  const Eigen::PartialPivLU<Matrix> ag(Ag);
+  if (!(ag.rcond() > kMinRcond)) return std::nullopt;
+  const Matrix AgInv = ag.inverse();
+  const Eigen::PartialPivLU<Matrix> v(Matrix(Ag + p.G * AgInv.transpose() * p.Q));
+  if (!(v.rcond() > kMinRcond)) return std::nullopt;
+  const Matrix VInv = v.inverse();
   Matrix A0 = 2.0 * g * VInv;
   A0.diagonal().array() += 1.0;
   const Matrix G0 = symmetric(2.0 * g * VInv * p.G * AgInv.transpose());
@@ -230,9 +250,22 @@ std::optional<Matrix> care_doubling(const Reduced& p) {
   return doubling(std::move(A0), G0, H0);
 }
 
+// The shift g sets the doubling's speed: a stable eigenvalue lambda of the closed loop maps to
+// (lambda + g) / (lambda - g), so g near the closed loop's typical |lambda| converges in fewest
+// steps. That size is estimated from A (|A|_F / sqrt(n), the RMS singular value) or, when A is
+// small, from the gain the weights ask for (sqrt(|G|_F |Q|_F) / sqrt(n), the scalar case's
+// closed loop). Should A - gI or V be nearly singular there (g close to an eigenvalue of A),
+// g = |A|_F (at least the spectral radius) is tried before giving up.
+std::optional<Matrix> care_doubling(const Reduced& p) {
+  const double rms = 1.0 / std::sqrt(static_cast<double>(std::max<Eigen::Index>(p.A.rows(), 1)));
+  const double size = std::max({p.A.norm(), std::sqrt(p.G.norm() * p.Q.norm()), kTiny});
+  if (std::optional<Matrix> X = care_doubling(p, rms * size)) return X;
+  return care_doubling(p, 1.5 * size);
+}
+
 // The stable invariant subspace of the Hamiltonian from its ordered complex Schur form: slower
 // than the doubling, and the path that names why there is no solution.
-Matrix care_schur(const Reduced& p) {
+Refined care_schur(const Reduced& p) {
   const Eigen::Index n = p.A.rows();
   Matrix H(2 * n, 2 * n);
   H << p.A, -p.G, -p.Q, -p.A.transpose();
@@ -263,20 +296,17 @@ Matrix care_schur(const Reduced& p) {
 // worse residual than the exact one would have.
 constexpr double kAcceptRelative = 1e-12;
 
-template <class Lhs, class Terms, class Exact>
-Matrix better_of(Matrix fast, Lhs&& lhs, Terms&& terms, Exact&& exact) {
-  const double r = lhs(fast).norm();
-  if (r <= kAcceptRelative * terms(fast)) return fast;
-  Matrix slow = exact();
-  return lhs(slow).norm() < r ? slow : fast;
+template <class Exact>
+Matrix better_of(Refined fast, Exact&& exact) {
+  if (fast.residual <= kAcceptRelative * fast.terms) return std::move(fast.X);
+  Refined slow = exact();
+  return slow.residual < fast.residual ? std::move(slow.X) : std::move(fast.X);
 }
 
 Matrix care_solve(const Reduced& p) {
   std::optional<Matrix> X0 = care_doubling(p);
-  if (!X0) return care_schur(p);
-  return better_of(
-      care_refine(p, *X0, Correction::kFast), [&](const Matrix& X) { return care_lhs(p, X); },
-      [&](const Matrix& X) { return care_terms(p, X); }, [&] { return care_schur(p); });
+  if (!X0) return care_schur(p).X;
+  return better_of(care_refine(p, *X0, Correction::kFast), [&] { return care_schur(p); });
 }
 
 Matrix dare_solve(const Reduced& p) {
@@ -285,9 +315,7 @@ Matrix dare_solve(const Reduced& p) {
     throw DesignError("dare: the doubling iteration did not converge: the closed loop would "
                       "have a pole on the unit circle (a mode of A on it is unobservable from Q)");
   }
-  return better_of(
-      dare_refine(p, *X0, Correction::kFast), [&](const Matrix& X) { return dare_lhs(p, X); },
-      [&](const Matrix& X) { return dare_terms(p, X); }, [&] { return dare_refine(p, *X0, Correction::kExact); });
+  return better_of(dare_refine(p, *X0, Correction::kFast), [&] { return dare_refine(p, *X0, Correction::kExact); });
 }
 
 bool stable(const Complex& z, bool discrete) { return discrete ? std::abs(z) < 1.0 : z.real() < 0.0; }
@@ -347,7 +375,7 @@ RiccatiSolution care(const Matrix& A, const Matrix& B, const Matrix& Q, const Ma
   if (!stable(s.L, false)) {
     // The doubling's answer does not stabilize: the Schur path says why (an eigenvalue of the
     // Hamiltonian on the axis), or finds the stabilizing solution the doubling missed.
-    finish(solve_explained(A, B, false, "care", [&] { return care_schur(p); }));
+    finish(solve_explained(A, B, false, "care", [&] { return care_schur(p).X; }));
   }
   check_closed_loop(A, B, s.L, false, "care");
   return s;

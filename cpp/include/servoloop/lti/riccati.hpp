@@ -1,7 +1,8 @@
 #pragma once
 // Algebraic Riccati and Lyapunov equations, and the LQR / LQE designs built on them.
-//  - care: stable invariant subspace of the Hamiltonian from an ordered complex Schur form
-//    (Givens swaps on the triangular factor), then Newton-Kleinman refinement.
+//  - care: structure-preserving doubling on the Cayley transform of the Hamiltonian, then
+//    Newton-Kleinman refinement; the stable invariant subspace from an ordered complex Schur form
+//    when the doubling fails (docs/lti/riccati.md).
 //  - dare: structure-preserving doubling (needs no inverse of A), then Newton-Hewer refinement.
 // Names and return values follow python-control (care/dare -> X, L, G; lqr -> K, S, E).
 #include "servoloop/lti/types.hpp"
