@@ -81,10 +81,17 @@ class Pair:
             yield rng.uniform(-np.pi, np.pi, n) * 0.8, rng.uniform(-3, 3, n), rng.uniform(-10, 10, n)
 
 
-@pytest.fixture(params=["point", "rod", "mixed6"])
+@pytest.fixture(params=["point", "rod", "mixed6", "mixed6_flipped"])
 def pair(request):
     if request.param == "mixed6":
         return Pair((URDF / "mixed6.urdf").read_text())
+    if request.param == "mixed6_flipped":
+        # The coordinate axes negated (-z, -y, -x): our fast path for axes on +-e_k against Pinocchio.
+        text = (URDF / "mixed6.urdf").read_text()
+        for axis, flipped in (('"0 0 1"', '"0 0 -1"'), ('"0 1 0"', '"0 -1 0"'), ('"1 0 0"', '"-1 0 0"')):
+            assert axis in text
+            text = text.replace(axis, flipped)
+        return Pair(text)
     return Pair(planar_urdf(request.param), gravity=(0.0, -9.81, 0.0))
 
 

@@ -262,8 +262,8 @@ void ControlLoop::begin_recovery() noexcept {
 }
 
 // The drives that need it get their enable frames, one round every enable_round_cycles (zero
-// torque in between); drives still enabled keep their fault reaction; done when every drive is up with feedback newer than the reset and the
-// supervisor clears. Out of time, the fault stays and every drive is disabled again.
+// torque in between); drives still enabled keep their fault reaction; done when every drive is
+// up with feedback newer than the reset and the supervisor clears. Out of time, the fault stays and every drive is disabled again.
 void ControlLoop::recover() noexcept {
   bool done = recovery_cycle_ > 0;
   for (std::size_t i = 0; i < joints_.size(); ++i) {
