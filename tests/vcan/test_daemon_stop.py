@@ -106,11 +106,14 @@ def test_every_stop_request_disables_the_drive_within_a_few_cycles_while_clients
         t.start()
     _moving(rig)
     bus = _capture()
-    t_request = time.time()
     if how == "stop":
+        # Connected before the clock starts: the bound is on the request, not on the guest's
+        # connect() to a server that four flooders keep busy.
         with rig.client() as c:
+            t_request = time.time()
             c.stop()
     else:
+        t_request = time.time()
         rig.daemon.send_signal(getattr(signal, how))
     frames = _capture_until_exit(bus, rig.daemon)
     bus.shutdown()
