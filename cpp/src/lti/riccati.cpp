@@ -207,22 +207,46 @@ Refined dare_refine(const Reduced& p, const Matrix& X0, Correction how) {
 // Structure-preserving doubling (Chu, Fan, Lin 2005) on X = H + A' X (I + G X)^-1 A with G, H >= 0:
 // A+ = A (I + GH)^-1 A, G+ = G + A (I + GH)^-1 G A', H+ = H + A' H (I + GH)^-1 A; H -> X
 // quadratically. Empty when it does not converge (a closed-loop pole on the unit circle).
+//
+// It stops when a step changes H by rounding only, or one step earlier once the convergence is
+// seen to be quadratic: the error left after a step is about the square of that step's change
+// (relative to |H|), so a change below kQuadraticStop that is also far below the previous change
+// (c_k <= c_{k-1}^1.5, which the linear convergence near a unit-circle pole never gives) leaves
+// an error under eps for the refinement to check. The two halves of (I + GH)^-1 [A G] come
+// from one factorization and one solve, and the products reuse a workspace; the sums and
+// symmetrizations are the ones the residual sweep (tools/bench/riccati_sweep.py) was taken with,
+// whose 80 residuals this version reproduces (to three digits).
+constexpr double kQuadraticStop = 1e-9;
+
 std::optional<Matrix> doubling(Matrix Ak, Matrix Gk, Matrix Hk) {
   const Eigen::Index n = Ak.rows();
-  Matrix W(n, n);
+  Matrix W(n, n), rhs(n, 2 * n), V(n, 2 * n), T(n, n), S(n, n);
+  Eigen::PartialPivLU<Matrix> lu(n);
+  double previous = std::numeric_limits<double>::infinity();
   for (int k = 0; k < kMaxDoublings; ++k) {
     W.noalias() = Gk * Hk;
     W.diagonal().array() += 1.0;
-    const Eigen::PartialPivLU<Matrix> lu(W);
-    const Matrix V1 = lu.solve(Ak);
-    const Matrix V2 = lu.solve(Gk);
-    Matrix Hn = symmetric(Hk + Ak.transpose() * Hk * V1);
-    Gk = symmetric(Gk + Ak * V2 * Ak.transpose());
-    Ak = Ak * V1;
-    const double change = (Hn - Hk).norm();
-    Hk = std::move(Hn);
+    lu.compute(W);
+    rhs << Ak, Gk;
+    V.noalias() = lu.solve(rhs);  // [V1 V2] = (I + GH)^-1 [A G]
+    T.noalias() = Ak.transpose() * Hk;
+    S.noalias() = T * V.leftCols(n);  // A' H V1: symmetric up to rounding
+    S += Hk;
+    T = 0.5 * (S + S.transpose());  // H+
+    const double change = (T - Hk).norm();
+    Hk.swap(T);
+    T.noalias() = Ak * V.rightCols(n);
+    S.noalias() = T * Ak.transpose();  // A V2 A'
+    S += Gk;
+    Gk = 0.5 * (S + S.transpose());
+    T.noalias() = Ak * V.leftCols(n);
+    Ak.swap(T);
     if (!Hk.allFinite()) return std::nullopt;
-    if (change <= 1e2 * kEps * std::max(1.0, Hk.norm())) return Hk;
+    const double size = std::max(1.0, Hk.norm());
+    if (change <= 1e2 * kEps * size) return Hk;
+    const double relative = change / size;
+    if (relative <= kQuadraticStop && relative <= std::pow(previous, 1.5)) return Hk;
+    previous = relative;
   }
   return std::nullopt;
 }
