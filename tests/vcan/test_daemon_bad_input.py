@@ -22,7 +22,9 @@ def test_malformed_requests_get_errors_and_the_daemon_keeps_running(rig):
         for line, needle in [
             ("not json", "not valid JSON"),
             ("[1, 2]", "must be a JSON object"),
-            ('{"cmd": 7}', "missing \"cmd\""),
+            ('{"cmd": 7}', "\"cmd\" must be a string"),
+            ('{"cmd": "status", "cmd": "stop"}', "duplicate key \"cmd\""),  # the last would win
+            ('{"cmd": "set", "joint": "j1", "position": 0.5, "velocty": 1}', "did you mean \"velocity\"?"),
             ('{"cmd": "fly"}', "unknown cmd"),
             ('{"cmd": "set", "joint": "nope", "position": 0.1}', "unknown joint"),
             ('{"cmd": "set", "joint": "j1"}', "needs \"position\""),

@@ -7,11 +7,18 @@
 #include <sys/un.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
+#include <iterator>
 #include <nlohmann/json.hpp>
+#include <optional>
+#include <span>
+#include <string_view>
 #include <vector>
+
+#include "config_text.hpp"
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
@@ -173,46 +180,127 @@ static json status_json(Runtime& runtime) {
                         {"notes", rtr.notes}}}};
 }
 
-static double number_or(const json& req, const char* key, double fallback, std::string& err) {
+namespace {
+
+// The commands and the keys each accepts: anything else in a request is refused, so that a typo
+// ("velocty") is an error rather than a silent zero.
+constexpr std::string_view kCommands[] = {"status", "set", "reset", "stop"};
+constexpr std::string_view kSetKeys[] = {"cmd", "joint", "position", "velocity", "torque_ff"};
+constexpr std::string_view kCmdOnly[] = {"cmd"};
+
+std::span<const std::string_view> accepted_keys(std::string_view cmd) {
+  return cmd == "set" ? std::span<const std::string_view>(kSetKeys) : std::span<const std::string_view>(kCmdOnly);
+}
+
+std::string accepted_commands() { return "(accepted: " + detail::join_list(kCommands, false) + ")"; }
+
+// How a wrong value reads in a message: "string \"0.1\"", "array [0.1]", "null".
+std::string found(const json& v) {
+  if (v.is_null()) return "null";
+  std::string text = v.dump();
+  if (text.size() > 40) text = text.substr(0, 37) + "...";
+  return std::string(v.type_name()) + " " + text;
+}
+
+// The request as an object, or the reply that refuses it. A key given twice is refused (the JSON
+// parser would keep the last: {"cmd":"status","cmd":"stop"} would stop the daemon).
+std::optional<json> parse_request(std::string_view line, std::string& refusal) {
+  std::vector<std::vector<std::string>> keys;  // per open object, the keys seen so far
+  std::string duplicate;
+  const json::parser_callback_t watch = [&](int, json::parse_event_t event, json& parsed) {
+    if (event == json::parse_event_t::object_start) {
+      keys.emplace_back();
+    } else if (event == json::parse_event_t::object_end) {
+      if (!keys.empty()) keys.pop_back();
+    } else if (event == json::parse_event_t::key && !keys.empty()) {
+      const std::string& k = parsed.get_ref<const std::string&>();
+      if (std::find(keys.back().begin(), keys.back().end(), k) != keys.back().end()) {
+        if (duplicate.empty()) duplicate = k;
+      } else {
+        keys.back().push_back(k);
+      }
+    }
+    return true;
+  };
+  json req = json::parse(line.begin(), line.end(), watch, /*allow_exceptions=*/false);
+  if (req.is_discarded()) {
+    // NaN, Infinity and numbers beyond double range are not JSON: they end up here too.
+    refusal = "request is not valid JSON (expected one object per line, e.g. {\"cmd\":\"status\"})";
+    return std::nullopt;
+  }
+  if (!req.is_object()) {
+    refusal = "request must be a JSON object, e.g. {\"cmd\":\"status\"}";
+    return std::nullopt;
+  }
+  if (!duplicate.empty()) {
+    refusal = "duplicate key " + detail::quote(duplicate) + " (each key may appear once)";
+    return std::nullopt;
+  }
+  return req;
+}
+
+// Empty, or why one of the request's keys is not one `cmd` accepts.
+std::string unknown_key(const json& req, std::string_view cmd) {
+  const std::span<const std::string_view> keys = accepted_keys(cmd);
+  for (const auto& [key, value] : req.items()) {
+    if (std::find(keys.begin(), keys.end(), key) != keys.end()) continue;
+    const std::string_view guess = detail::closest_match(key, keys);
+    return "unknown key " + detail::quote(key) + " in '" + std::string(cmd) + "'" +
+           (guess.empty() ? std::string() : ": did you mean " + detail::quote(guess) + "?") +
+           " (accepted: " + detail::join_list(keys, false) + ")";
+  }
+  return {};
+}
+
+double number_or(const json& req, const char* key, double fallback, std::string& err) {
   if (!req.contains(key)) return fallback;
   const json& v = req.at(key);
   if (!v.is_number()) {
-    err = std::string("'") + key + "' must be a number";
+    if (err.empty()) err = std::string("'") + key + "' must be a number, got " + found(v);
     return fallback;
   }
   return v.get<double>();
 }
 
+}  // namespace
+
 std::string ControlServer::handle_request(std::string_view line) {
-  json req = json::parse(line.begin(), line.end(), nullptr, /*allow_exceptions=*/false);
-  if (req.is_discarded()) {
-    // NaN, Infinity and numbers beyond double range are not JSON: they end up here too.
-    return error_reply("request is not valid JSON (expected one object per line, e.g. {\"cmd\":\"status\"})").dump();
-  }
-  if (!req.is_object()) return error_reply("request must be a JSON object, e.g. {\"cmd\":\"status\"}").dump();
+  std::string refusal;
+  const std::optional<json> parsed = parse_request(line, refusal);
+  if (!parsed) return error_reply(refusal).dump();
+  const json& req = *parsed;
   const auto cmd_it = req.find("cmd");
-  if (cmd_it == req.end() || !cmd_it->is_string()) {
-    return error_reply("missing \"cmd\" (accepted: status, set, reset, stop)").dump();
+  if (cmd_it == req.end()) return error_reply("missing \"cmd\" " + accepted_commands()).dump();
+  if (!cmd_it->is_string()) {
+    return error_reply("\"cmd\" must be a string, got " + found(*cmd_it) + " " + accepted_commands()).dump();
   }
   const std::string cmd = cmd_it->get<std::string>();
+  if (std::find(std::begin(kCommands), std::end(kCommands), cmd) == std::end(kCommands)) {
+    const std::string_view guess = detail::closest_match(cmd, kCommands);
+    return error_reply("unknown cmd '" + cmd + "'" +
+                       (guess.empty() ? std::string(" ") : ": did you mean " + detail::quote(guess) + "? ") +
+                       accepted_commands())
+        .dump();
+  }
+  if (const std::string why = unknown_key(req, cmd); !why.empty()) return error_reply(why).dump();
   if (cmd == "status") return status_json(runtime_).dump();
   if (cmd == "set") {
-    if (!req.contains("joint") || !req["joint"].is_string()) return error_reply("'set' needs \"joint\": NAME").dump();
+    const auto joint = req.find("joint");
+    if (joint == req.end()) return error_reply("'set' needs \"joint\": NAME").dump();
+    if (!joint->is_string()) return error_reply("'joint' must be a string, got " + found(*joint)).dump();
     if (!req.contains("position")) return error_reply("'set' needs \"position\": RAD").dump();
     std::string err;
     const double p = number_or(req, "position", 0.0, err);
     const double v = number_or(req, "velocity", 0.0, err);
     const double t = number_or(req, "torque_ff", 0.0, err);
-    if (err.empty()) err = runtime_.set_setpoint(req["joint"].get<std::string>(), p, v, t);
+    if (err.empty()) err = runtime_.set_setpoint(joint->get<std::string>(), p, v, t);
     return err.empty() ? json{{"ok", true}}.dump() : error_reply(err).dump();
   }
   if (cmd == "reset") return reset();
-  if (cmd == "stop") {
-    runtime_.request_stop();  // the control thread runs the stop sequence from its next cycle
-    stop_requested_.store(true);
-    return json{{"ok", true}}.dump();
-  }
-  return error_reply("unknown cmd '" + cmd + "' (accepted: status, set, reset, stop)").dump();
+  // stop
+  runtime_.request_stop();  // the control thread runs the stop sequence from its next cycle
+  stop_requested_.store(true);
+  return json{{"ok", true}}.dump();
 }
 
 // The reset runs in the control thread (ControlLoop recovery); this thread waits for its outcome,

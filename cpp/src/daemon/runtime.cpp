@@ -9,6 +9,7 @@
 #include <cstring>
 #include <thread>
 
+#include "config_text.hpp"
 #include "estimators.hpp"
 #include "servoloop/drivers/canopen_codec.hpp"
 #include "servoloop/drivers/protocols.hpp"
@@ -365,12 +366,19 @@ std::string Runtime::set_setpoint(std::string_view joint, double position_rad, d
   if (!std::isfinite(position_rad) || !std::isfinite(velocity_rad_s) || !std::isfinite(torque_ff_nm)) {
     return "setpoint values must be finite numbers";
   }
+  using detail::format_number;
   if (position_rad < j.position_min_rad || position_rad > j.position_max_rad) {
-    return "position " + std::to_string(position_rad) + " rad is outside the limits of joint '" + j.name +
-           "' [" + std::to_string(j.position_min_rad) + ", " + std::to_string(j.position_max_rad) + "]";
+    return "position " + format_number(position_rad) + " rad is outside the limits of joint '" + j.name + "' [" +
+           format_number(j.position_min_rad) + ", " + format_number(j.position_max_rad) + "]";
   }
-  if (std::fabs(velocity_rad_s) > j.velocity_limit_rad_s) return "velocity above the joint's velocity_limit";
-  if (std::fabs(torque_ff_nm) > j.torque_limit_nm) return "torque_ff above the joint's torque_limit";
+  if (std::fabs(velocity_rad_s) > j.velocity_limit_rad_s) {
+    return "velocity " + format_number(velocity_rad_s) + " rad/s exceeds the velocity_limit of joint '" + j.name +
+           "' (" + format_number(j.velocity_limit_rad_s) + ")";
+  }
+  if (std::fabs(torque_ff_nm) > j.torque_limit_nm) {
+    return "torque_ff " + format_number(torque_ff_nm) + " N m exceeds the torque_limit of joint '" + j.name + "' (" +
+           format_number(j.torque_limit_nm) + ")";
+  }
   rt::SetpointTable table = loop_->setpoints().load();
   table.joints[*idx] = {position_rad, velocity_rad_s, 0.0, torque_ff_nm};
   loop_->setpoints().store(table);

@@ -195,13 +195,13 @@ TEST(ControlServer, SetRejectsNonFiniteAndOutOfLimitValuesAndKeepsTheSetpoint) {
   expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":Infinity})"), not_json);
   expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":0.1,"velocity":1e999})"), not_json);
   expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":3.5})"),
-               "position 3.500000 rad is outside the limits of joint 'elbow' [-3.000000, 3.000000]");
+               "position 3.5 rad is outside the limits of joint 'elbow' [-3, 3]");
   expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":-3.25})"),
-               "position -3.250000 rad is outside the limits of joint 'elbow' [-3.000000, 3.000000]");
+               "position -3.25 rad is outside the limits of joint 'elbow' [-3, 3]");
   expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":0.1,"velocity":-20.5})"),
-               "velocity above the joint's velocity_limit");
+               "velocity -20.5 rad/s exceeds the velocity_limit of joint 'elbow' (20)");
   expect_error(s.ask(R"({"cmd":"set","joint":"elbow","position":0.1,"torque_ff":3.01})"),
-               "torque_ff above the joint's torque_limit");
+               "torque_ff 3.01 N m exceeds the torque_limit of joint 'elbow' (3)");
   expect_same_setpoint(s.d.setpoint(1), before);
   s.d.tick(200);
   EXPECT_NEAR(s.d.rig.drive("can0", 2).position_rad(), -0.2, 5e-3) << "still holding";
@@ -211,14 +211,16 @@ TEST(ControlServer, SetWithMissingOrMistypedFieldsSaysWhatItNeeds) {
   ServedDaemon s;
   const servoloop::Setpoint before = s.d.setpoint(0);
   expect_error(s.ask(R"({"cmd":"set","position":0.1})"), "'set' needs \"joint\": NAME");
-  expect_error(s.ask(R"({"cmd":"set","joint":0,"position":0.1})"), "'set' needs \"joint\": NAME");
+  expect_error(s.ask(R"({"cmd":"set","joint":0,"position":0.1})"), "'joint' must be a string, got number 0");
   expect_error(s.ask(R"({"cmd":"set","joint":"shoulder"})"), "'set' needs \"position\": RAD");
-  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":"0.1"})"), "'position' must be a number");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":"0.1"})"),
+               "'position' must be a number, got string \"0.1\"");
   expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"velocity":"fast"})"),
-               "'velocity' must be a number");
+               "'velocity' must be a number, got string \"fast\"");
   expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"torque_ff":null})"),
-               "'torque_ff' must be a number");
-  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":[0.1]})"), "'position' must be a number");
+               "'torque_ff' must be a number, got null");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":[0.1]})"),
+               "'position' must be a number, got array [0.1]");
   expect_same_setpoint(s.d.setpoint(0), before);
 }
 
@@ -323,11 +325,37 @@ TEST(ControlServer, MissingOrUnknownCmdIsAnErrorListingTheAcceptedOnes) {
   const std::string missing = "missing \"cmd\" (accepted: status, set, reset, stop)";
   expect_error(s.ask("{}"), missing);
   expect_error(s.ask(R"({"command":"status"})"), missing);
-  expect_error(s.ask(R"({"cmd":1})"), missing);
-  expect_error(s.ask(R"({"cmd":null})"), missing);
+  expect_error(s.ask(R"({"cmd":1})"), "\"cmd\" must be a string, got number 1 (accepted: status, set, reset, stop)");
+  expect_error(s.ask(R"({"cmd":null})"), "\"cmd\" must be a string, got null (accepted: status, set, reset, stop)");
   expect_error(s.ask(R"({"cmd":"fly"})"), "unknown cmd 'fly' (accepted: status, set, reset, stop)");
-  expect_error(s.ask(R"({"cmd":"STATUS"})"), "unknown cmd 'STATUS' (accepted: status, set, reset, stop)");
+  expect_error(s.ask(R"({"cmd":"STATUS"})"),
+               "unknown cmd 'STATUS': did you mean \"status\"? (accepted: status, set, reset, stop)");
+  expect_error(s.ask(R"({"cmd":"stpo"})"), "unknown cmd 'stpo': did you mean \"stop\"? (accepted: status, set, reset, stop)");
   EXPECT_FALSE(s.server.stop_requested());
+}
+
+// The parser alone would keep the last of two equal keys, and ignore unknown ones.
+TEST(ControlServer, DuplicateAndUnknownKeysAreRefusedByNameAndChangeNothing) {
+  ServedDaemon s;
+  const servoloop::Setpoint before = s.d.setpoint(0);
+  expect_error(s.ask(R"({"cmd":"status","cmd":"stop"})"), "duplicate key \"cmd\" (each key may appear once)");
+  EXPECT_FALSE(s.server.stop_requested()) << "the second cmd did not win";
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"position":2.5})"),
+               "duplicate key \"position\" (each key may appear once)");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"velocty":1.0})"),
+               "unknown key \"velocty\" in 'set': did you mean \"velocity\"? "
+               "(accepted: cmd, joint, position, velocity, torque_ff)");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"gain":{"a":1,"a":2}})"),
+               "duplicate key \"a\" (each key may appear once)");
+  expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"acceleration":1.0})"),
+               "unknown key \"acceleration\" in 'set' (accepted: cmd, joint, position, velocity, torque_ff)");
+  expect_error(s.ask(R"({"cmd":"stop","now":true})"), "unknown key \"now\" in 'stop' (accepted: cmd)");
+  EXPECT_FALSE(s.server.stop_requested()) << "a refused stop does not stop";
+  expect_error(s.ask(R"({"cmd":"status","joint":"shoulder"})"), "unknown key \"joint\" in 'status' (accepted: cmd)");
+  expect_same_setpoint(s.d.setpoint(0), before);
+  // The same keys in separate objects are not duplicates, and a clean request still works.
+  EXPECT_EQ(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.2})").at("ok"), true);
+  EXPECT_EQ(s.d.setpoint(0).position_rad, 0.2);
 }
 
 // --- the socket and telemetry ---------------------------------------------------------------

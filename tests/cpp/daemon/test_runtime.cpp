@@ -472,10 +472,12 @@ TEST(Runtime, SetSetpointRejectsUnknownJointsAndBadValuesAndStoresGoodOnes) {
   EXPECT_EQ(d.runtime.set_setpoint("elbow", 0.1, inf, 0), "setpoint values must be finite numbers");
   EXPECT_EQ(d.runtime.set_setpoint("elbow", 0.1, 0, -inf), "setpoint values must be finite numbers");
   EXPECT_EQ(d.runtime.set_setpoint("elbow", 3.5, 0, 0),
-            "position 3.500000 rad is outside the limits of joint 'elbow' [-3.000000, 3.000000]");
-  EXPECT_EQ(d.runtime.set_setpoint("elbow", -3.01, 0, 0).find("position -3.010000 rad is outside"), 0u);
-  EXPECT_EQ(d.runtime.set_setpoint("elbow", 0.1, 30.5, 0), "velocity above the joint's velocity_limit");
-  EXPECT_EQ(d.runtime.set_setpoint("elbow", 0.1, 0, -3.1), "torque_ff above the joint's torque_limit");
+            "position 3.5 rad is outside the limits of joint 'elbow' [-3, 3]");
+  EXPECT_EQ(d.runtime.set_setpoint("elbow", -3.01, 0, 0).find("position -3.01 rad is outside"), 0u);
+  EXPECT_EQ(d.runtime.set_setpoint("elbow", 0.1, 30.5, 0),
+            "velocity 30.5 rad/s exceeds the velocity_limit of joint 'elbow' (30)");
+  EXPECT_EQ(d.runtime.set_setpoint("elbow", 0.1, 0, -3.1),
+            "torque_ff -3.1 N m exceeds the torque_limit of joint 'elbow' (3)");
   const servoloop::Setpoint unchanged = d.setpoint(1);
   EXPECT_EQ(unchanged.position_rad, before.position_rad) << "rejected setpoints are not stored";
   EXPECT_EQ(unchanged.velocity_rad_s, before.velocity_rad_s);
