@@ -118,7 +118,7 @@ int main(int argc, char** argv) {
     for (const std::string& line : runtime.drive_checks()) std::cout << "servoloopd: " << line << "\n";
     // A fatal signal or std::terminate from here on sends these frames before the process dies.
     const daemon::CrashGuard crash_guard(runtime.emergency_frames());
-    daemon::ControlServer server(runtime, {config.socket.path, config.socket.mode});
+    daemon::ControlServer server(runtime, daemon::server_params(config.socket));
     server.on_tick([&] {
       telemetry.drain(runtime.loop().telemetry());
       runtime.service_buses(servoloop::monotonic_ns());

@@ -63,7 +63,9 @@ Json config_json(const Config& c) {
   Json groups = Json::object();
   for (const GroupConfig& g : c.groups) groups[g.name] = {{"joints", g.joints}, {"controller", controller_json(g.controller)}};
   return {{"loop", described(c.loop)},
-          {"socket", {{"path", c.socket.path.string()}, {"mode", octal_mode(c.socket.mode)}}},
+          {"socket", {{"path", c.socket.path.string()}, {"mode", octal_mode(c.socket.mode)},
+                      {"max_clients", c.socket.max_clients}, {"idle_timeout_ms", c.socket.idle_timeout_ms},
+                      {"max_unread_bytes", c.socket.max_unread_bytes}}},
           {"telemetry", described(c.telemetry)},
           {"buses", buses},
           {"joints", joints},

@@ -65,6 +65,9 @@ SocketConfig read_socket(Context& ctx, const toml::table* table) {
       if (!problem.empty()) r.reject("path", *r.find("path"), problem);
     }
     read_mode(r, c.mode);
+    r.read("max_clients", c.max_clients);
+    r.read("idle_timeout_ms", c.idle_timeout_ms);
+    r.read("max_unread_bytes", c.max_unread_bytes);
   }
   const std::string problem = socket_path_problem(c.path);
   if (path.empty() && !problem.empty()) {

@@ -76,6 +76,14 @@ constexpr std::array kSocketKeys{
             "\"/run/servoloop/servoloopd.sock\", or \"$SERVOLOOP_RUNTIME_DIR/servoloopd.sock\" "
             "when that variable is set"},
     KeySpec{"mode", {.kind = Kind::kOctalMode}, "permission bits of the socket file"},
+    KeySpec{"max_clients", integer_in(1, 1024),
+            "clients connected at once; when the table is full, a new client replaces the one that has been "
+            "quiet for longest (that one is told why), so an operator can always reach status and stop"},
+    KeySpec{"idle_timeout_ms", {.kind = Kind::kInteger, .min = 100, .max = 86400000, .unit = "[ms]"},
+            "a client that sends no request this long is closed"},
+    KeySpec{"max_unread_bytes", integer_in(4096, 1073741824),
+            "replies a client may leave unread; a client over it is closed (and counted), so one that never "
+            "reads cannot grow the daemon's memory"},
 };
 
 constexpr std::array kStateFeedbackTail{

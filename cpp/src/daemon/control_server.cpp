@@ -107,13 +107,15 @@ int open_listener(const std::filesystem::path& path, unsigned mode) {
   return fd;
 }
 
-struct Client {
-  int fd;
-  std::string in;
-  std::string out;
-};
-
 }  // namespace
+
+ServerParams server_params(const SocketConfig& socket) {
+  ServerParams p{socket.path, socket.mode};
+  p.max_clients = socket.max_clients;
+  p.max_unread_bytes = socket.max_unread_bytes;
+  p.idle_timeout_ms = socket.idle_timeout_ms;
+  return p;
+}
 
 ControlServer::ControlServer(Runtime& runtime, ServerParams params)
     : runtime_(runtime), params_(std::move(params)) {
@@ -283,7 +285,14 @@ std::string ControlServer::handle_request(std::string_view line) {
         .dump();
   }
   if (const std::string why = unknown_key(req, cmd); !why.empty()) return error_reply(why).dump();
-  if (cmd == "status") return status_json(runtime_).dump();
+  if (cmd == "status") {
+    json st = status_json(runtime_);
+    st["server"] = {{"clients", counters_.clients},           {"max_clients", params_.max_clients},
+                    {"accepted", counters_.accepted},         {"evicted", counters_.evicted},
+                    {"dropped_idle", counters_.dropped_idle}, {"dropped_unread", counters_.dropped_unread},
+                    {"dropped_oversize", counters_.dropped_oversize}};
+    return st.dump();
+  }
   if (cmd == "set") {
     const auto joint = req.find("joint");
     if (joint == req.end()) return error_reply("'set' needs \"joint\": NAME").dump();
@@ -342,67 +351,108 @@ void ControlServer::default_wait_round() {
   if (on_tick_) on_tick_();
 }
 
+namespace {
+
+// Requests of one client handled per poll round: a client that sends faster than that waits for
+// the next round, so that the others (and the stop) are not queued behind it.
+constexpr int kRequestsPerRound = 8;
+
+std::int64_t ms_to_ns(std::int64_t ms) { return ms * 1'000'000; }
+
+// A last line for a client the server closes; best effort, it may not read it.
+void say_goodbye(int fd, const std::string& why) {
+  const std::string msg = error_reply(why).dump() + "\n";
+  [[maybe_unused]] auto w = ::send(fd, msg.data(), msg.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+}
+
+}  // namespace
+
+void ControlServer::accept_client(std::vector<Client>& clients, std::int64_t now) {
+  const int cfd = accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
+  if (cfd < 0) return;
+  if (clients.size() >= params_.max_clients) {
+    // The table is full: the client quiet for longest makes room, so an operator can always reach
+    // status and stop however many connections sit open.
+    auto quiet = std::min_element(clients.begin(), clients.end(),
+                                  [](const Client& a, const Client& b) { return a.last_request_ns < b.last_request_ns; });
+    say_goodbye(quiet->fd, "closed: the client table is full (socket.max_clients = " +
+                               std::to_string(params_.max_clients) + ") and this client was quiet for longest");
+    ::close(quiet->fd);
+    clients.erase(quiet);
+    ++counters_.evicted;
+  }
+  clients.push_back({cfd, {}, {}, now});
+  ++counters_.accepted;
+}
+
+// Reads what the client sent, answers up to kRequestsPerRound complete lines; false when it is
+// to be closed (gone, a read error, or a line over max_request_bytes).
+bool ControlServer::serve_client(Client& c, short revents, std::int64_t now) {
+  if (revents & POLLIN) {
+    if (c.in.find('\n') == std::string::npos) {  // a backlog of whole lines is answered first
+      char buf[4096];
+      const ssize_t n = ::read(c.fd, buf, sizeof(buf));
+      if (n == 0 || (n < 0 && errno != EAGAIN && errno != EINTR)) return false;
+      if (n > 0) c.in.append(buf, static_cast<std::size_t>(n));
+    }
+  } else if (revents & (POLLERR | POLLHUP | POLLNVAL)) {
+    return false;
+  }
+  std::size_t pos;
+  for (int k = 0; k < kRequestsPerRound && (pos = c.in.find('\n')) != std::string::npos; ++k) {
+    c.out += handle_request(std::string_view(c.in).substr(0, pos)) + "\n";
+    c.in.erase(0, pos + 1);
+    c.last_request_ns = now;
+  }
+  if (c.in.size() > params_.max_request_bytes && c.in.find('\n') == std::string::npos) {
+    say_goodbye(c.fd, "request longer than " + std::to_string(params_.max_request_bytes) +
+                          " bytes; connection closed");
+    ++counters_.dropped_oversize;
+    return false;
+  }
+  if (!c.out.empty()) {
+    const ssize_t n = ::send(c.fd, c.out.data(), c.out.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+    if (n > 0) c.out.erase(0, static_cast<std::size_t>(n));
+    else if (n < 0 && errno != EAGAIN && errno != EINTR) return false;
+  }
+  if (c.out.size() > params_.max_unread_bytes) {
+    // Replies it does not read would grow without bound (and the daemon with them).
+    ++counters_.dropped_unread;
+    return false;
+  }
+  if (now - c.last_request_ns > ms_to_ns(params_.idle_timeout_ms)) {
+    say_goodbye(c.fd, "closed: no request for socket.idle_timeout_ms = " + std::to_string(params_.idle_timeout_ms) +
+                          " ms");
+    ++counters_.dropped_idle;
+    return false;
+  }
+  return true;
+}
+
 void ControlServer::serve(const std::atomic<bool>& stop) {
   std::vector<Client> clients;
   std::vector<pollfd> fds;
-  char buf[4096];
   while (!stop.load() && !stop_requested_.load()) {
     fds.clear();
     fds.push_back({listen_fd_, POLLIN, 0});
+    bool backlog = false;  // whole request lines still waiting: poll without sleeping
     for (const auto& c : clients) {
       fds.push_back({c.fd, static_cast<short>(POLLIN | (c.out.empty() ? 0 : POLLOUT)), 0});
+      backlog = backlog || c.in.find('\n') != std::string::npos;
     }
-    if (poll(fds.data(), fds.size(), 20) < 0 && errno != EINTR) break;
-    if (fds[0].revents & POLLIN) {
-      const int cfd = accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
-      if (cfd >= 0) {
-        if (clients.size() >= params_.max_clients) {
-          const std::string msg = error_reply("too many clients").dump() + "\n";
-          [[maybe_unused]] auto w = ::write(cfd, msg.data(), msg.size());
-          ::close(cfd);
-        } else {
-          clients.push_back({cfd, {}, {}});
-        }
-      }
-    }
-    // Only the clients that were polled: one accepted just now has no pollfd yet (its entry
-    // would be read past the end of fds) and is served from the next round.
-    const std::size_t polled = fds.size() - 1;
-    for (std::size_t i = 0; i < polled; ++i) {
+    if (poll(fds.data(), fds.size(), backlog ? 0 : 20) < 0 && errno != EINTR) break;
+    const std::int64_t now = monotonic_ns();
+    // Clients first, then the listener: every pollfd then still matches its client.
+    for (std::size_t i = 0; i < clients.size(); ++i) {
       Client& c = clients[i];
-      const short rev = fds[i + 1].revents;
-      bool drop = (rev & (POLLERR | POLLHUP | POLLNVAL)) != 0 && !(rev & POLLIN);
-      if (rev & POLLIN) {
-        const ssize_t n = ::read(c.fd, buf, sizeof(buf));
-        if (n <= 0) {
-          drop = drop || n == 0 || (errno != EAGAIN && errno != EINTR);
-        } else {
-          c.in.append(buf, static_cast<std::size_t>(n));
-        }
-        std::size_t pos;
-        while ((pos = c.in.find('\n')) != std::string::npos) {
-          c.out += handle_request(std::string_view(c.in).substr(0, pos)) + "\n";
-          c.in.erase(0, pos + 1);
-        }
-        if (c.in.size() > params_.max_request_bytes) {
-          c.out += error_reply("request longer than " + std::to_string(params_.max_request_bytes) +
-                               " bytes; connection closed").dump() + "\n";
-          c.in.clear();
-          [[maybe_unused]] auto w = ::write(c.fd, c.out.data(), c.out.size());
-          drop = true;
-        }
-      }
-      if (!drop && !c.out.empty()) {
-        const ssize_t n = ::write(c.fd, c.out.data(), c.out.size());
-        if (n > 0) c.out.erase(0, static_cast<std::size_t>(n));
-        else if (n < 0 && errno != EAGAIN && errno != EINTR) drop = true;
-      }
-      if (drop) {
+      if (!serve_client(c, fds[i + 1].revents, now)) {
         ::close(c.fd);
         c.fd = -1;
       }
     }
     std::erase_if(clients, [](const Client& c) { return c.fd < 0; });
+    if (fds[0].revents & POLLIN) accept_client(clients, now);
+    counters_.clients = clients.size();
     if (on_tick_) on_tick_();
   }
   for (auto& c : clients) ::close(c.fd);

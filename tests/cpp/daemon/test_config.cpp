@@ -595,7 +595,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
   };
   // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, dynamics,
   // fault, trajectory
-  ASSERT_EQ(keys.size(), 6u + 11u + 2u + 3u + 4u + 13u + 9u + 15u + 5u + 2u + 7u + 6u + 10u + 3u);
+  ASSERT_EQ(keys.size(), 6u + 11u + 5u + 3u + 4u + 13u + 9u + 15u + 5u + 2u + 7u + 6u + 10u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <thread>
@@ -410,6 +411,160 @@ TEST(ControlServer, ServesNewlineDelimitedRequestsOverItsUnixSocketUntilAStop) {
   EXPECT_TRUE(server.stop_requested());
   EXPECT_GE(ticks.load(), 1);
   expect_same_setpoint(d.setpoint(1), {0.4, 0.0, 0.0, 0.0});
+}
+
+// --- bounded clients ------------------------------------------------------------------------
+
+int connect_client(const fs::path& path) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  timeval tv{10, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0) {
+    ADD_FAILURE() << "connect: " << std::strerror(errno);
+  }
+  return fd;
+}
+
+json request(int fd, std::string& buffer, const std::string& line) {
+  const std::string out = line + "\n";
+  EXPECT_EQ(::send(fd, out.data(), out.size(), MSG_NOSIGNAL), static_cast<ssize_t>(out.size()));
+  const std::string reply = read_line(fd, buffer);
+  return json::parse(reply, nullptr, false);
+}
+
+// What a closed client reads: the server's last line (if any), then end of file.
+std::string read_until_closed(int fd) {
+  std::string all;
+  char chunk[65536];
+  for (;;) {
+    const ssize_t n = ::read(fd, chunk, sizeof(chunk));
+    if (n <= 0) return n == 0 ? all : all + "<" + std::strerror(errno) + ">";
+    all.append(chunk, static_cast<std::size_t>(n));
+  }
+}
+
+// serve() on its own thread, as in servoloopd; stopped and joined when it goes.
+struct Serving {
+  LockstepDaemon d{config_text(), kSpecs};
+  std::atomic<bool> stop{false};
+  std::unique_ptr<daemon::ControlServer> server;
+  std::thread thread;
+
+  explicit Serving(daemon::ServerParams params) {
+    d.runtime.enable(std::chrono::milliseconds(5000));
+    d.tick(10);
+    server = std::make_unique<daemon::ControlServer>(d.runtime, std::move(params));
+    thread = std::thread([this] { server->serve(stop); });
+  }
+  ~Serving() {
+    stop = true;
+    thread.join();
+  }
+  json status() {
+    const int fd = connect_client(server_path);
+    std::string buffer;
+    json st = request(fd, buffer, R"({"cmd":"status"})");
+    ::close(fd);
+    return st;
+  }
+  fs::path server_path;
+};
+
+daemon::ServerParams params_at(const fs::path& path) {
+  daemon::ServerParams p;
+  p.socket_path = path;
+  return p;
+}
+
+TEST(ControlServer, ServerLimitsDefaultToTheSocketTablesDefaults) {
+  const daemon::ServerParams p = daemon::server_params(daemon::SocketConfig{});
+  const daemon::ServerParams q;
+  EXPECT_EQ(p.max_clients, q.max_clients);
+  EXPECT_EQ(p.max_unread_bytes, q.max_unread_bytes);
+  EXPECT_EQ(p.idle_timeout_ms, q.idle_timeout_ms);
+  EXPECT_EQ(p.socket_mode, q.socket_mode);
+}
+
+// A client that sends requests and never reads its replies: the kernel's socket buffer fills,
+// then the server's own queue for it, and at max_unread_bytes it is dropped.
+TEST(ControlServer, AClientThatNeverReadsIsDroppedOnceItsUnreadRepliesPassTheLimit) {
+  const fs::path path = unique_socket_path();
+  daemon::ServerParams p = params_at(path);
+  p.max_unread_bytes = 16384;
+  Serving s(p);
+  s.server_path = path;
+  const int hog = connect_client(path);
+  const std::string req = "{\"cmd\":\"status\"}\n";
+  std::size_t sent = 0;
+  for (int i = 0; i < 20000; ++i) {  // about 4 MB of replies asked for
+    if (::send(hog, req.data(), req.size(), MSG_NOSIGNAL) < 0) break;  // dropped: EPIPE / ECONNRESET
+    ++sent;
+  }
+  const json st = [&] {
+    for (int i = 0; i < 500; ++i) {
+      const json j = s.status();
+      if (j.at("server").at("dropped_unread") == 1) return j;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return s.status();
+  }();
+  ::close(hog);
+  EXPECT_EQ(st.at("ok"), true) << "another client is answered";
+  EXPECT_EQ(st.at("server").at("dropped_unread"), 1) << st.at("server").dump();
+  EXPECT_LT(sent, 20000u) << "the hog's connection ended before it had sent everything";
+}
+
+TEST(ControlServer, AnIdleClientIsClosedAfterTheIdleTimeoutAndToldWhy) {
+  const fs::path path = unique_socket_path();
+  daemon::ServerParams p = params_at(path);
+  p.idle_timeout_ms = 200;
+  Serving s(p);
+  s.server_path = path;
+  const int idle = connect_client(path);
+  std::string buffer;
+  EXPECT_EQ(request(idle, buffer, R"({"cmd":"set","joint":"elbow","position":0.1})").at("ok"), true);
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::string last = read_until_closed(idle);
+  const double waited_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ::close(idle);
+  EXPECT_EQ(last, R"({"error":"closed: no request for socket.idle_timeout_ms = 200 ms","ok":false})"
+                  "\n");
+  EXPECT_GE(waited_ms, 150.0) << "not before its time (the timer starts at the last request)";
+  EXPECT_EQ(s.status().at("server").at("dropped_idle"), 1);
+}
+
+// 100 connections that stay open and say nothing (or keep talking) cannot lock the operator out:
+// a new client replaces the one quiet for longest.
+TEST(ControlServer, AFullClientTableMakesRoomForANewClientByClosingTheQuietestOne) {
+  const fs::path path = unique_socket_path();
+  daemon::ServerParams p = params_at(path);
+  p.max_clients = 4;
+  Serving s(p);
+  s.server_path = path;
+  std::vector<int> squatters;
+  for (int i = 0; i < 100; ++i) squatters.push_back(connect_client(path));
+  // The operator's client: connected after them all, so never the quietest.
+  const auto t0 = std::chrono::steady_clock::now();
+  const int op = connect_client(path);
+  std::string buffer;
+  const json st = request(op, buffer, R"({"cmd":"status"})");
+  const double took_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  EXPECT_EQ(st.at("ok"), true);
+  EXPECT_EQ(st.at("server").at("clients"), 4);
+  EXPECT_EQ(st.at("server").at("accepted"), 101);
+  EXPECT_EQ(st.at("server").at("evicted"), 97);
+  std::printf("operator's status with 100 squatters: %.1f ms\n", took_ms);
+  // The first squatter was closed with the reason; the last three are still connected.
+  EXPECT_EQ(read_until_closed(squatters[0]),
+            R"({"error":"closed: the client table is full (socket.max_clients = 4) and this client was quiet for longest","ok":false})"
+            "\n");
+  std::string b2;
+  EXPECT_EQ(request(squatters[99], b2, R"({"cmd":"stop"})").at("ok"), true) << "a connected one may still stop";
+  for (int fd : squatters) ::close(fd);
+  ::close(op);
 }
 
 TEST(ControlServer, TelemetryOfTheLoopMatchesTheStatusAndGoesToCsvDecimated) {

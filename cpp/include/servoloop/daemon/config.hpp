@@ -105,6 +105,9 @@ std::filesystem::path default_socket_path();
 struct SocketConfig {
   std::filesystem::path path = default_socket_path();  ///< Unix socket path
   std::uint32_t mode = 0660;                           ///< permission bits of the socket file
+  std::size_t max_clients = 16;          ///< connected at once; a new one replaces the quietest
+  std::uint32_t idle_timeout_ms = 60000;  ///< a client without a request this long is closed [ms]
+  std::size_t max_unread_bytes = 262144;  ///< replies a client may leave unread before it is closed
 };
 
 /// `[telemetry]`: recording of one record per (decimated) cycle.

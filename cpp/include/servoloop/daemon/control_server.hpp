@@ -14,16 +14,34 @@
 #include <functional>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace servoloop::daemon {
 
 class Runtime;
+struct SocketConfig;
 
+/// The server's limits; server_params() takes them from `[socket]` (docs/config.md).
 struct ServerParams {
   std::filesystem::path socket_path;
   unsigned socket_mode = 0660;
   std::size_t max_request_bytes = 64 * 1024;  ///< longer lines get an error and the client is dropped
-  std::size_t max_clients = 16;
+  std::size_t max_clients = 16;  ///< when full, a new client replaces the one quiet for longest
+  std::size_t max_unread_bytes = 256 * 1024;  ///< replies a client leaves unread; over it, it is dropped
+  std::int64_t idle_timeout_ms = 60000;       ///< a client without a request this long is closed
+};
+
+/// ServerParams from the `[socket]` table.
+ServerParams server_params(const SocketConfig& socket);
+
+/// What the server did with its clients (status "server").
+struct ServerCounters {
+  std::size_t clients = 0;  ///< connected now
+  std::uint64_t accepted = 0;
+  std::uint64_t evicted = 0;           ///< closed to make room for a new client
+  std::uint64_t dropped_idle = 0;      ///< closed after idle_timeout_ms without a request
+  std::uint64_t dropped_unread = 0;    ///< closed with more than max_unread_bytes of replies unread
+  std::uint64_t dropped_oversize = 0;  ///< closed after a request line over max_request_bytes
 };
 
 class ControlServer {
@@ -41,6 +59,9 @@ class ControlServer {
 
   bool stop_requested() const noexcept { return stop_requested_.load(); }
 
+  /// The serving thread's counters (read them from that thread, or after serve() returned).
+  const ServerCounters& counters() const noexcept { return counters_; }
+
   /// Called after every poll round (about every 20 ms): the daemon drains telemetry here.
   void on_tick(std::function<void()> f) { on_tick_ = std::move(f); }
 
@@ -55,9 +76,18 @@ class ControlServer {
   std::atomic<bool> stop_requested_{false};
   std::function<void()> on_tick_;
   std::function<void()> wait_round_;
+  ServerCounters counters_;
+
+  struct Client {
+    int fd;
+    std::string in, out;
+    std::int64_t last_request_ns;  ///< monotonic time of its last request (or of its connect)
+  };
 
   std::string reset();  // the reply line
   void default_wait_round();
+  void accept_client(std::vector<Client>& clients, std::int64_t now);
+  bool serve_client(Client& c, short revents, std::int64_t now);
 };
 
 }  // namespace servoloop::daemon
