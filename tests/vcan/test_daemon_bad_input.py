@@ -46,6 +46,39 @@ def test_malformed_requests_get_errors_and_the_daemon_keeps_running(rig):
     assert rig.status()["state"] == "running"
 
 
+def _rss_kib(pid: int) -> int:
+    for line in open(f"/proc/{pid}/status"):
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise AssertionError("no VmRSS")
+
+
+def test_a_client_that_never_reads_is_dropped_and_the_daemons_memory_stays_bounded(rig):
+    rig.start_sim()
+    rig.start_daemon()
+    rss_before = _rss_kib(rig.daemon.pid)
+    hog = _raw_socket(rig.socket)
+    hog.settimeout(0.5)
+    request = b'{"cmd": "status"}\n'
+    sent = 0
+    deadline = time.monotonic() + 60
+    try:
+        while time.monotonic() < deadline and sent < 200_000:  # up to about 600 MB of replies asked for
+            hog.sendall(request)
+            sent += 1
+    except (BrokenPipeError, ConnectionResetError, TimeoutError, socket.timeout):
+        pass  # dropped (or the daemon no longer reads from it: it was dropped just now)
+    status = rig.wait_status(lambda s: s["server"]["dropped_unread"] >= 1, timeout=30, what="the hog dropped")
+    hog.close()
+    grown_kib = _rss_kib(rig.daemon.pid) - rss_before
+    print(f"hog sent {sent} requests; daemon RSS grew by {grown_kib} KiB")
+    assert status["state"] == "running" and status["fault"] is None
+    assert status["server"]["max_clients"] == 16
+    # One client's unread replies are capped at socket.max_unread_bytes (256 KiB) plus the
+    # kernel's socket buffer; the bound here leaves room for the allocator.
+    assert grown_kib < 16 * 1024, f"daemon RSS grew by {grown_kib} KiB"
+
+
 def test_malformed_frames_and_unknown_node_ids_are_counted_not_fatal(rig, python_can_bus):
     can = pytest.importorskip("can")
     rig.start_sim()

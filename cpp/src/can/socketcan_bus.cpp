@@ -262,19 +262,20 @@ SocketCanBus::SocketCanBus(std::string_view interface, SocketCanOptions options)
   check_interface_name(interface);
   FdGuard guard(open_bound_socket(interface, options_, /*must_be_up=*/false));
   buffers_ = std::make_unique<detail::SocketBuffers>(options_.max_batch);
-  fd_ = guard.release();
+  fd_.store(guard.release(), std::memory_order_release);
 }
 
 SocketCanBus::~SocketCanBus() { close(); }
 
 SocketCanBus::SocketCanBus(SocketCanBus&& other) noexcept
-    : fd_(std::exchange(other.fd_, -1)),
+    : fd_(other.fd_.exchange(-1)),
       fd_mode_(other.fd_mode_),
       interface_(std::move(other.interface_)),
       options_(std::move(other.options_)),
       health_(other.health_),
       shared_state_(other.shared_state_.load()),
       pending_fd_(other.pending_fd_.exchange(-1)),
+      retired_fd_(other.retired_fd_.exchange(-1)),
       buffers_(std::move(other.buffers_)),
       last_error_(other.last_error_) {
   counters_.assign(other.counters_.snapshot());
@@ -283,12 +284,13 @@ SocketCanBus::SocketCanBus(SocketCanBus&& other) noexcept
 SocketCanBus& SocketCanBus::operator=(SocketCanBus&& other) noexcept {
   if (this != &other) {
     close();
-    fd_ = std::exchange(other.fd_, -1);
+    fd_.store(other.fd_.exchange(-1));
     fd_mode_ = other.fd_mode_;
     interface_ = std::move(other.interface_);
     options_ = std::move(other.options_);
     set_health(other.health_);
     pending_fd_.store(other.pending_fd_.exchange(-1));
+    retired_fd_.store(other.retired_fd_.exchange(-1));
     buffers_ = std::move(other.buffers_);
     last_error_ = other.last_error_;
     counters_.assign(other.counters_.snapshot());
@@ -297,9 +299,9 @@ SocketCanBus& SocketCanBus::operator=(SocketCanBus&& other) noexcept {
 }
 
 void SocketCanBus::close() noexcept {
-  close_fd(fd_);
+  close_fd(fd_.exchange(-1));
   close_fd(pending_fd_.exchange(-1));
-  fd_ = -1;
+  close_fd(retired_fd_.exchange(-1));
 }
 
 void SocketCanBus::set_health(const BusHealth& h) noexcept {
@@ -313,6 +315,7 @@ bool SocketCanBus::needs_reopen() const noexcept {
 }
 
 void SocketCanBus::reopen() {
+  close_retired();
   const int fd = open_bound_socket(interface_, options_, /*must_be_up=*/true);
   close_fd(pending_fd_.exchange(fd, std::memory_order_acq_rel));  // a newer socket wins
 }
@@ -321,10 +324,13 @@ void SocketCanBus::adopt_reopened() noexcept {
   if (pending_fd_.load(std::memory_order_relaxed) < 0) return;  // the common case: one load
   const int fd = pending_fd_.exchange(-1, std::memory_order_acq_rel);
   if (fd < 0) return;
-  close_fd(fd_);
-  fd_ = fd;
+  // The old socket is not closed here: the observer thread may be reading its meminfo at this
+  // moment (counters()), and its number could be reused under it. That thread closes it.
+  close_fd(retired_fd_.exchange(fd_.exchange(fd, std::memory_order_acq_rel), std::memory_order_acq_rel));
   set_health(mark_reopened(health_));
 }
+
+void SocketCanBus::close_retired() const noexcept { close_fd(retired_fd_.exchange(-1, std::memory_order_acq_rel)); }
 
 void SocketCanBus::note_socket_error(int err) noexcept {
   last_error_ = err;
@@ -342,12 +348,14 @@ SendStatus SocketCanBus::refuse_invalid() noexcept {
 }
 
 BusCounters SocketCanBus::counters() const noexcept {
+  close_retired();
   BusCounters c = counters_.snapshot();
   // SO_RXQ_OVFL reports drops only on the next frame that does get queued; the socket's
   // meminfo has the count now, so a reader sees a loss even while the queue stays empty.
   std::uint32_t meminfo[SK_MEMINFO_VARS] = {};
   socklen_t len = sizeof(meminfo);
-  if (fd_ >= 0 && ::getsockopt(fd_, SOL_SOCKET, SO_MEMINFO, meminfo, &len) == 0 &&
+  const int fd = fd_.load(std::memory_order_acquire);  // open until this thread closes it
+  if (fd >= 0 && ::getsockopt(fd, SOL_SOCKET, SO_MEMINFO, meminfo, &len) == 0 &&
       len > SK_MEMINFO_DROPS * sizeof(std::uint32_t)) {
     c.rx_overflow = std::max<std::uint64_t>(c.rx_overflow, meminfo[SK_MEMINFO_DROPS]);
   }
@@ -373,7 +381,7 @@ SendStatus SocketCanBus::send(const Frame& frame) noexcept {
   if (!admits(frame)) return refuse_invalid();
   canfd_frame buf;
   const std::size_t size = detail::to_linux(frame, buf);
-  const ssize_t r = ::send(fd_, &buf, size, MSG_DONTWAIT);
+  const ssize_t r = ::send(owned_fd(), &buf, size, MSG_DONTWAIT);
   if (r == static_cast<ssize_t>(size)) {
     Counters::add(counters_.tx_frames);
     return SendStatus::kOk;
@@ -396,7 +404,7 @@ std::size_t SocketCanBus::send_batch(std::span<const Frame> frames) noexcept {
       refuse_invalid();
       break;
     }
-    const int r = ::sendmmsg(fd_, tx.msgs.data(), static_cast<unsigned>(k), MSG_DONTWAIT);
+    const int r = ::sendmmsg(owned_fd(), tx.msgs.data(), static_cast<unsigned>(k), MSG_DONTWAIT);
     if (r <= 0) {
       classify_send_error(r < 0 ? errno : EIO);
       break;
@@ -441,7 +449,7 @@ bool SocketCanBus::decode_received(std::size_t i, std::size_t nbytes, Frame& out
 
 std::size_t SocketCanBus::receive(std::span<Frame> out) noexcept {
   adopt_reopened();
-  if (fd_ < 0 || !buffers_) return 0;
+  if (owned_fd() < 0 || !buffers_) return 0;
   detail::MessageBatch& rx = buffers_->rx;
   std::size_t n = 0;
   while (n < out.size()) {
@@ -451,7 +459,7 @@ std::size_t SocketCanBus::receive(std::span<Frame> out) noexcept {
       rx.msgs[i].msg_hdr.msg_controllen = sizeof(detail::ControlBuffer);
       rx.msgs[i].msg_hdr.msg_flags = 0;
     }
-    const int r = ::recvmmsg(fd_, rx.msgs.data(), static_cast<unsigned>(want), MSG_DONTWAIT, nullptr);
+    const int r = ::recvmmsg(owned_fd(), rx.msgs.data(), static_cast<unsigned>(want), MSG_DONTWAIT, nullptr);
     if (r < 0) {
       if (!would_block(errno) && errno != EINTR) {
         note_socket_error(errno);
@@ -470,8 +478,8 @@ std::size_t SocketCanBus::receive(std::span<Frame> out) noexcept {
 }
 
 bool SocketCanBus::wait_readable(std::int64_t timeout_ns) noexcept {
-  if (fd_ < 0) return false;
-  pollfd p{fd_, POLLIN, 0};
+  if (owned_fd() < 0) return false;
+  pollfd p{owned_fd(), POLLIN, 0};
   const timespec ts = to_timespec(timeout_ns < 0 ? 0 : timeout_ns);
   const int r = ::ppoll(&p, 1, timeout_ns < 0 ? nullptr : &ts, nullptr);
   if (r < 0) last_error_ = errno;

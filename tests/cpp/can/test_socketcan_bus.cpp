@@ -1,5 +1,6 @@
 // SocketCanBus against the real kernel. Error paths run everywhere (also on hosts whose kernel
 // has no CAN); the vcan tests skip unless vcan0 exists, i.e. inside the vcan harness.
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <linux/can.h>
 #include <linux/can/error.h>
@@ -345,12 +346,21 @@ TEST_F(VcanTest, InterfaceDownIsKDownAndReopenBringsTheBusBack) {
       EXPECT_NE(std::string(e.what()).find("ip link set vcan1 up"), std::string::npos) << e.what();
     }
     link.up();
+    const int old_fd = bus.fd();
     bus.reopen();
     EXPECT_FALSE(bus.needs_reopen()) << "a reopened socket is waiting";
     EXPECT_EQ(bus.health().state, BusState::kDown) << "until the owner's next call adopts it";
     EXPECT_EQ(bus.send(f), SendStatus::kOk);
     EXPECT_EQ(bus.health().state, BusState::kOk);
     EXPECT_EQ(bus.health().reopen_count, 1u);
+    // The owner's switch leaves the old socket open: the observer thread may be reading it
+    // (counters()), and closing it there would let its number be reused under that read. The
+    // observer's next call closes it.
+    EXPECT_NE(bus.fd(), old_fd);
+    EXPECT_NE(::fcntl(old_fd, F_GETFD), -1) << "still open after the owner adopted the new socket";
+    (void)bus.counters();
+    EXPECT_EQ(::fcntl(old_fd, F_GETFD), -1) << "closed by the observer's counters()";
+    EXPECT_EQ(errno, EBADF);
   }
   peer.reopen();
   // The frame sent inside the block (after link.up()) may still be queued for the peer, on its

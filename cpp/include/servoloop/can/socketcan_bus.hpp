@@ -35,7 +35,8 @@ struct SocketBuffers;  // preallocated mmsghdr/iovec/cmsg/frame buffers (socketc
 
 /// A CAN_RAW socket bound to one interface. Move-only; closes the socket when destroyed.
 /// One thread sends and receives; counters() and needs_reopen() may be read, and reopen()
-/// called, from any one other thread.
+/// called, from any one other thread (the observer). A socket replaced by a reopen is closed by
+/// the observer, never under it. close(), moves and the destructor: no other thread may use it.
 ///
 /// Error frames (every class: CAN_ERR_MASK) are decoded into health(); ENETDOWN/ENODEV/ENXIO
 /// on a send or receive make the state kDown, which holds until reopen() has built a new socket.
@@ -73,11 +74,11 @@ class SocketCanBus final : public Bus {
   /// Close the socket now (later sends return kError, receives return 0).
   void close() noexcept;
   /// True until close() or a move away.
-  bool is_open() const noexcept { return fd_ >= 0; }
+  bool is_open() const noexcept { return fd_.load(std::memory_order_relaxed) >= 0; }
   /// Interface name given at construction.
   const std::string& interface() const noexcept { return interface_; }
   /// The socket's file descriptor, for poll/epoll loops (-1 when closed).
-  int fd() const noexcept { return fd_; }
+  int fd() const noexcept { return fd_.load(std::memory_order_relaxed); }
   /// True when opened with options.fd.
   bool is_fd() const noexcept { return fd_mode_; }
 
@@ -95,14 +96,19 @@ class SocketCanBus final : public Bus {
   /// Switch to a socket reopen() left waiting, if any (owner thread).
   void adopt_reopened() noexcept;
   void set_health(const BusHealth& h) noexcept;
+  /// The socket, on the owner thread (the only one that changes it).
+  int owned_fd() const noexcept { return fd_.load(std::memory_order_relaxed); }
+  /// Close a socket adopt_reopened() replaced (observer thread).
+  void close_retired() const noexcept;
 
-  int fd_ = -1;
+  std::atomic<int> fd_{-1};  // written by the owner; the observer reads it for counters()
   bool fd_mode_ = false;
   std::string interface_;
   SocketCanOptions options_;                // kept for reopen()
   BusHealth health_{};                      // owner thread
   std::atomic<BusState> shared_state_{BusState::kOk};  // health_.state for other threads
   std::atomic<int> pending_fd_{-1};         // a reopened socket waiting for the owner
+  mutable std::atomic<int> retired_fd_{-1};  // the owner's previous socket, for the observer to close
   std::unique_ptr<detail::SocketBuffers> buffers_;  // heap: iovecs point into it across moves
   detail::AtomicBusCounters counters_;
   int last_error_ = 0;
