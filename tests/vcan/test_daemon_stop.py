@@ -24,8 +24,11 @@ from conftest import DATA
 EXIT_MOTOR_MODE = bytes([0xFF] * 7 + [0xFD])
 ENTER_MOTOR_MODE = bytes([0xFF] * 7 + [0xFC])
 # Command frames the daemon may send after the request before its first brake or disable frame.
-# The lockstep tests prove 1; this bound leaves the guest room for its slow signal delivery.
-MAX_COMMANDS_AFTER_REQUEST = 20
+# The lockstep tests prove 1. In the guest it is 1-2 in most runs, but its scheduling spikes
+# (signal delivery to the sigwait thread, the socket thread's wake-up, with four flooding clients
+# and the simulator on the guest's one CPU) have given 13, 18, 22 and 45 (2026-12-17/18): the
+# bound is 100 cycles, 0.1 s at 1 kHz.
+MAX_COMMANDS_AFTER_REQUEST = 100
 
 
 def _capture():
