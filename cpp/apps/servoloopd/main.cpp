@@ -18,6 +18,7 @@
 #include "servoloop/core/time.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/daemon/control_server.hpp"
+#include "servoloop/daemon/instance_lock.hpp"
 #include "servoloop/daemon/runtime.hpp"
 #include "servoloop/daemon/telemetry_writer.hpp"
 
@@ -108,6 +109,9 @@ int main(int argc, char** argv) {
   }).detach();
 
   try {
+    // Before any bus is opened: a second daemon on this socket or on one of these interfaces
+    // exits here, naming the PID of the first, which keeps its drives and its socket.
+    const daemon::InstanceLock instance(config);
     // From enable() on, every way out of this block (return, exception) disables the drives
     // (~Runtime).
     daemon::Runtime runtime(config);

@@ -22,6 +22,7 @@
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
+#include "servoloop/daemon/instance_lock.hpp"
 #include "servoloop/daemon/runtime.hpp"
 #include "servoloop/rt/supervisor.hpp"
 
@@ -93,11 +94,19 @@ int open_listener(const std::filesystem::path& path, unsigned mode) {
     throw Error("socket path too long (max " + std::to_string(sizeof(addr.sun_path) - 1) + " bytes): " + p);
   }
   std::memcpy(addr.sun_path, p.c_str(), p.size() + 1);
-  std::error_code ec;
-  std::filesystem::create_directories(path.parent_path(), ec);
+  make_socket_directory(path.parent_path());
+  // A stale socket from a crashed run would make bind fail. servoloopd holds the InstanceLock of
+  // this path, so no live daemon serves it; anything but a socket (a file, a symlink) is left.
+  struct stat st {};
+  if (::lstat(p.c_str(), &st) == 0) {
+    if (!S_ISSOCK(st.st_mode)) throw Error("'" + p + "' exists and is not a socket; not removing it");
+    ::unlink(p.c_str());
+  }
   const int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_NONBLOCK | SOCK_CLOEXEC, 0);
   if (fd < 0) throw Error(std::string("socket(AF_UNIX): ") + std::strerror(errno));
-  ::unlink(p.c_str());  // a stale socket from a crashed run would make bind fail
+  // The file bind creates takes the socket's mode (less the umask): set before bind, it is never
+  // wider than asked; the chmod after only adds back what the umask took.
+  ::fchmod(fd, static_cast<mode_t>(mode));
   if (bind(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0 || listen(fd, 8) != 0) {
     const int e = errno;
     ::close(fd);

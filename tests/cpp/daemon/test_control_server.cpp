@@ -3,6 +3,7 @@
 // one round trip over the Unix socket itself and the telemetry the loop publishes.
 #include <gtest/gtest.h>
 #include <sys/socket.h>
+#include <sys/stat.h>
 #include <sys/time.h>
 #include <sys/un.h>
 #include <unistd.h>
@@ -19,6 +20,7 @@
 #include <thread>
 #include <vector>
 
+#include "servoloop/core/error.hpp"
 #include "servoloop/daemon/control_server.hpp"
 #include "servoloop/daemon/telemetry_writer.hpp"
 #include "sim_rig.hpp"
@@ -477,6 +479,32 @@ daemon::ServerParams params_at(const fs::path& path) {
   daemon::ServerParams p;
   p.socket_path = path;
   return p;
+}
+
+TEST(ControlServer, APathThatIsNotASocketIsNeitherRemovedNorServed) {
+  const fs::path path = unique_socket_path();
+  { std::ofstream(path) << "someone's file\n"; }
+  LockstepDaemon d(config_text(), kSpecs);
+  try {
+    daemon::ControlServer server(d.runtime, {path});
+    ADD_FAILURE() << "served over a regular file";
+  } catch (const servoloop::Error& e) {
+    EXPECT_EQ(std::string(e.what()), "'" + path.string() + "' exists and is not a socket; not removing it");
+  }
+  std::ifstream in(path);
+  std::string text;
+  std::getline(in, text);
+  EXPECT_EQ(text, "someone's file");
+  fs::remove(path);
+}
+
+TEST(ControlServer, TheSocketFileNeverHasMoreThanItsModeEvenUnderAPermissiveUmask) {
+  const fs::path path = unique_socket_path();
+  LockstepDaemon d(config_text(), kSpecs);
+  const mode_t old = ::umask(0);
+  daemon::ControlServer server(d.runtime, {path, 0600});
+  ::umask(old);
+  EXPECT_EQ(fs::status(path).permissions() & fs::perms::all, fs::perms::owner_read | fs::perms::owner_write);
 }
 
 TEST(ControlServer, ServerLimitsDefaultToTheSocketTablesDefaults) {
