@@ -20,8 +20,12 @@ def _second_daemon(config, capture) -> tuple[int, str, list]:
     node 1 saw meanwhile."""
     proc = subprocess.run([tool_path("servoloopd"), "--config", str(config)], capture_output=True, text=True,
                           timeout=60)
-    frames = []
-    while (msg := capture.recv(timeout=0.2)) is not None:
+    ended = time.time()
+    frames = []  # the first daemon commands node 1 every cycle: read up to the second's exit
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and (msg := capture.recv(timeout=0.2)) is not None:
+        if msg.timestamp > ended:
+            break
         frames.append(bytes(msg.data))
     return proc.returncode, proc.stdout + proc.stderr, frames
 
@@ -47,6 +51,7 @@ def test_a_second_daemon_is_refused_and_the_first_keeps_control(rig, what):
                 else f"another servoloopd (pid {first}) drives CAN interface vcan0")
     assert code == 3, out
     assert expected in out, out
+    assert len(frames) > 10, "the capture saw the first daemon's commands meanwhile"
     assert ENTER_MOTOR_MODE not in frames and EXIT_MOTOR_MODE not in frames, \
         "the second daemon neither enabled nor disabled the first's drive"
     time.sleep(0.2)
