@@ -225,7 +225,8 @@ def test_defaults_are_the_documented_ones(monkeypatch):
         "loop": {"rate_hz": 1000.0, "priority": 80, "cpu": -1, "lock_memory": True,
                  "feedback_timeout_ms": 20, "overrun_limit": 10, "tx_blocked_cycles": 10, "stop_cycles": 3,
                  "stall_ms": 100, "require_drive_watchdog": True, "reset_timeout_ms": 1000},
-        "socket": {"path": "/run/servoloop/servoloopd.sock", "mode": "0660"},
+        "socket": {"path": "/run/servoloop/servoloopd.sock", "mode": "0660", "max_clients": 16,
+                   "idle_timeout_ms": 60000, "max_unread_bytes": 262144},
         "telemetry": {"csv": None, "ring_capacity": 16384, "decimation": 1},
         "buses": {"can0": {"interface": "vcan0", "fd": False, "sync": False, "heartbeat_node_id": 127}},
         "joints": {"shoulder": {
