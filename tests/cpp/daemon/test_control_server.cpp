@@ -377,6 +377,20 @@ std::string read_line(int fd, std::string& buffer) {
   return line;
 }
 
+// A client of the socket at path, with a 10 s receive timeout.
+int connect_client(const fs::path& path) {
+  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+  timeval tv{10, 0};
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
+  sockaddr_un addr{};
+  addr.sun_family = AF_UNIX;
+  std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
+  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0) {
+    ADD_FAILURE() << "connect: " << std::strerror(errno);
+  }
+  return fd;
+}
+
 TEST(ControlServer, ServesNewlineDelimitedRequestsOverItsUnixSocketUntilAStop) {
   const fs::path path = unique_socket_path();
   LockstepDaemon d(config_text(), kSpecs);
@@ -389,14 +403,7 @@ TEST(ControlServer, ServesNewlineDelimitedRequestsOverItsUnixSocketUntilAStop) {
   const std::atomic<bool> never{false};
   std::thread serving([&] { server.serve(never); });  // the test thread leaves the daemon alone meanwhile
 
-  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  ASSERT_GE(fd, 0);
-  timeval tv{10, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
-  ASSERT_EQ(::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)), 0) << std::strerror(errno);
+  const int fd = connect_client(path);
   // Two requests in one write, the third split across writes.
   const std::string first = "{\"cmd\":\"status\"}\n{\"cmd\":\"set\",\"joint\":\"elbow\",\"position\":0.4}\n{\"cmd\":";
   ASSERT_EQ(::write(fd, first.data(), first.size()), static_cast<ssize_t>(first.size()));
@@ -416,19 +423,6 @@ TEST(ControlServer, ServesNewlineDelimitedRequestsOverItsUnixSocketUntilAStop) {
 }
 
 // --- bounded clients ------------------------------------------------------------------------
-
-int connect_client(const fs::path& path) {
-  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  timeval tv{10, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
-  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0) {
-    ADD_FAILURE() << "connect: " << std::strerror(errno);
-  }
-  return fd;
-}
 
 json request(int fd, std::string& buffer, const std::string& line) {
   const std::string out = line + "\n";
@@ -451,11 +445,12 @@ std::string read_until_closed(int fd) {
 // serve() on its own thread, as in servoloopd; stopped and joined when it goes.
 struct Serving {
   LockstepDaemon d{config_text(), kSpecs};
+  const fs::path path;
   std::atomic<bool> stop{false};
   std::unique_ptr<daemon::ControlServer> server;
   std::thread thread;
 
-  explicit Serving(daemon::ServerParams params) {
+  explicit Serving(daemon::ServerParams params) : path(params.socket_path) {
     d.runtime.enable(std::chrono::milliseconds(5000));
     d.tick(10);
     server = std::make_unique<daemon::ControlServer>(d.runtime, std::move(params));
@@ -466,18 +461,18 @@ struct Serving {
     thread.join();
   }
   json status() {
-    const int fd = connect_client(server_path);
+    const int fd = connect_client(path);
     std::string buffer;
     json st = request(fd, buffer, R"({"cmd":"status"})");
     ::close(fd);
     return st;
   }
-  fs::path server_path;
 };
 
-daemon::ServerParams params_at(const fs::path& path) {
+// Default limits on a fresh socket path.
+daemon::ServerParams fresh_params() {
   daemon::ServerParams p;
-  p.socket_path = path;
+  p.socket_path = unique_socket_path();
   return p;
 }
 
@@ -519,12 +514,10 @@ TEST(ControlServer, ServerLimitsDefaultToTheSocketTablesDefaults) {
 // A client that sends requests and never reads its replies: the kernel's socket buffer fills,
 // then the server's own queue for it, and at max_unread_bytes it is dropped.
 TEST(ControlServer, AClientThatNeverReadsIsDroppedOnceItsUnreadRepliesPassTheLimit) {
-  const fs::path path = unique_socket_path();
-  daemon::ServerParams p = params_at(path);
+  daemon::ServerParams p = fresh_params();
   p.max_unread_bytes = 16384;
   Serving s(p);
-  s.server_path = path;
-  const int hog = connect_client(path);
+  const int hog = connect_client(s.path);
   const std::string req = "{\"cmd\":\"status\"}\n";
   std::size_t sent = 0;
   for (int i = 0; i < 20000; ++i) {  // about 4 MB of replies asked for
@@ -546,12 +539,10 @@ TEST(ControlServer, AClientThatNeverReadsIsDroppedOnceItsUnreadRepliesPassTheLim
 }
 
 TEST(ControlServer, AnIdleClientIsClosedAfterTheIdleTimeoutAndToldWhy) {
-  const fs::path path = unique_socket_path();
-  daemon::ServerParams p = params_at(path);
+  daemon::ServerParams p = fresh_params();
   p.idle_timeout_ms = 200;
   Serving s(p);
-  s.server_path = path;
-  const int idle = connect_client(path);
+  const int idle = connect_client(s.path);
   std::string buffer;
   EXPECT_EQ(request(idle, buffer, R"({"cmd":"set","joint":"elbow","position":0.1})").at("ok"), true);
   const auto t0 = std::chrono::steady_clock::now();
@@ -567,16 +558,14 @@ TEST(ControlServer, AnIdleClientIsClosedAfterTheIdleTimeoutAndToldWhy) {
 // 100 connections that stay open and say nothing (or keep talking) cannot lock the operator out:
 // a new client replaces the one quiet for longest.
 TEST(ControlServer, AFullClientTableMakesRoomForANewClientByClosingTheQuietestOne) {
-  const fs::path path = unique_socket_path();
-  daemon::ServerParams p = params_at(path);
+  daemon::ServerParams p = fresh_params();
   p.max_clients = 4;
   Serving s(p);
-  s.server_path = path;
   std::vector<int> squatters;
-  for (int i = 0; i < 100; ++i) squatters.push_back(connect_client(path));
+  for (int i = 0; i < 100; ++i) squatters.push_back(connect_client(s.path));
   // The operator's client: connected after them all, so never the quietest.
   const auto t0 = std::chrono::steady_clock::now();
-  const int op = connect_client(path);
+  const int op = connect_client(s.path);
   std::string buffer;
   const json st = request(op, buffer, R"({"cmd":"status"})");
   const double took_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
