@@ -226,7 +226,8 @@ def test_defaults_are_the_documented_ones(monkeypatch):
                  "feedback_timeout_ms": 20, "overrun_limit": 10, "tx_blocked_cycles": 10, "stop_cycles": 3,
                  "stall_ms": 100, "require_drive_watchdog": True, "reset_timeout_ms": 1000},
         "socket": {"path": "/run/servoloop/servoloopd.sock", "mode": "0660", "max_clients": 16,
-                   "idle_timeout_ms": 60000, "max_unread_bytes": 262144},
+                   "idle_timeout_ms": 60000, "max_unread_bytes": 262144, "group": None,
+                   "read_only_group": None, "max_requests_per_s": 2000},
         "telemetry": {"csv": None, "ring_capacity": 16384, "decimation": 1},
         "buses": {"can0": {"interface": "vcan0", "fd": False, "sync": False, "heartbeat_node_id": 127}},
         "joints": {"shoulder": {

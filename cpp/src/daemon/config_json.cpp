@@ -2,6 +2,7 @@
 // Described tables are written by their describe(); controllers by their row's to_json.
 #include <array>
 
+#include "daemon/config_text.hpp"
 #include "daemon/config_visitors.hpp"
 #include "daemon/controllers.hpp"
 #include "servoloop/daemon/config.hpp"
@@ -12,12 +13,8 @@ namespace {
 using detail::Json;
 using detail::write_described;
 
-std::string octal_mode(std::uint32_t mode) {
-  constexpr int kDigits = 4;
-  std::array<char, kDigits> digits{};
-  for (int i = kDigits - 1; i >= 0; --i, mode >>= 3) digits[static_cast<std::size_t>(i)] = static_cast<char>('0' + (mode & 07));
-  return std::string(digits.begin(), digits.end());
-}
+// An optional name: null when not given.
+Json name_or_null(const std::string& name) { return name.empty() ? Json(nullptr) : Json(name); }
 
 template <Described T>
 Json described(const T& params) {
@@ -52,7 +49,7 @@ Json joint_json(const JointConfig& j) {
           {"trajectory", described_or_null(j.trajectory)},
           {"observer", described_or_null(j.observer)},
           {"fault", described(j.fault)},
-          {"group", j.group.empty() ? Json(nullptr) : Json(j.group)}};
+          {"group", name_or_null(j.group)}};
 }
 
 Json config_json(const Config& c) {
@@ -63,9 +60,11 @@ Json config_json(const Config& c) {
   Json groups = Json::object();
   for (const GroupConfig& g : c.groups) groups[g.name] = {{"joints", g.joints}, {"controller", controller_json(g.controller)}};
   return {{"loop", described(c.loop)},
-          {"socket", {{"path", c.socket.path.string()}, {"mode", octal_mode(c.socket.mode)},
+          {"socket", {{"path", c.socket.path.string()}, {"mode", detail::octal_mode(c.socket.mode)},
                       {"max_clients", c.socket.max_clients}, {"idle_timeout_ms", c.socket.idle_timeout_ms},
-                      {"max_unread_bytes", c.socket.max_unread_bytes}}},
+                      {"max_unread_bytes", c.socket.max_unread_bytes}, {"group", name_or_null(c.socket.group)},
+                      {"read_only_group", name_or_null(c.socket.read_only_group)},
+                      {"max_requests_per_s", c.socket.max_requests_per_s}}},
           {"telemetry", described(c.telemetry)},
           {"buses", buses},
           {"joints", joints},

@@ -68,6 +68,15 @@ SocketConfig read_socket(Context& ctx, const toml::table* table) {
     r.read("max_clients", c.max_clients);
     r.read("idle_timeout_ms", c.idle_timeout_ms);
     r.read("max_unread_bytes", c.max_unread_bytes);
+    r.read("group", c.group);
+    r.read("read_only_group", c.read_only_group);
+    r.read("max_requests_per_s", c.max_requests_per_s);
+    if (!c.read_only_group.empty() && (c.mode & 0002) == 0) {
+      r.warn("read_only_group", "the socket's mode " + octal_mode(c.mode) +
+                                    " lets no one outside its owner and socket.group connect, so members of '" +
+                                    c.read_only_group + "' cannot reach it (give others write, e.g. mode = \"0666\"; "
+                                    "the peer-credential check still decides who is served)");
+    }
   }
   const std::string problem = socket_path_problem(c.path);
   if (path.empty() && !problem.empty()) {

@@ -41,6 +41,13 @@ bool plain_name(std::string_view text) {
   return !text.empty() && text.size() <= kMaxName && std::all_of(text.begin(), text.end(), is_name_char);
 }
 
+// A group name as useradd/groupadd accept it portably.
+bool group_name(std::string_view text) {
+  constexpr std::size_t kMaxGroup = 32;
+  return !text.empty() && text.size() <= kMaxGroup && text.front() != '-' &&
+         std::all_of(text.begin(), text.end(), [](char c) { return is_name_char(c) || c == '.'; });
+}
+
 bool printable(std::string_view text) {
   return !text.empty() && std::all_of(text.begin(), text.end(), [](char c) {
     return std::isprint(static_cast<unsigned char>(c)) != 0;
@@ -84,6 +91,16 @@ constexpr std::array kSocketKeys{
     KeySpec{"max_unread_bytes", integer_in(4096, 1073741824),
             "replies a client may leave unread; a client over it is closed (and counted), so one that never "
             "reads cannot grow the daemon's memory"},
+    KeySpec{"group", string_of(group_name, "a group name of this system"),
+            "members may send every request (root and the daemon's own user always may); the socket file is "
+            "given to this group. Checked on each connection from the peer's credentials, whatever the file's mode",
+            false, "none"},
+    KeySpec{"read_only_group", string_of(group_name, "a group name of this system"),
+            "members may only send status; they connect through the file's mode for others (e.g. mode \"0666\")",
+            false, "none"},
+    KeySpec{"max_requests_per_s", integer_in(1, 1000000),
+            "requests one client may send per second (bursts of a tenth of it); more wait, unread, so that "
+            "client's writes block and no other client nor the loop is slowed"},
 };
 
 constexpr std::array kStateFeedbackTail{

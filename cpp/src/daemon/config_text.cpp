@@ -71,6 +71,13 @@ std::string format_float(double value) {
   return out;
 }
 
+std::string octal_mode(std::uint32_t mode) {
+  constexpr int kDigits = 4;
+  std::array<char, kDigits> digits{};
+  for (int i = kDigits - 1; i >= 0; --i, mode >>= 3) digits[static_cast<std::size_t>(i)] = static_cast<char>('0' + (mode & 07));
+  return std::string(digits.begin(), digits.end());
+}
+
 std::string quote(std::string_view text) {
   std::string out = "\"";
   for (std::size_t i = 0; i < text.size(); ++i) {

@@ -1,5 +1,6 @@
 #pragma once
 // Text helpers shared by the config validator's messages and its generated reference.
+#include <cstdint>
 #include <span>
 #include <string>
 #include <string_view>
@@ -11,6 +12,9 @@ std::string format_number(double value);
 
 /// `value` as TOML writes a float: like format_number, with ".0" when it would read as an integer.
 std::string format_float(double value);
+
+/// A file mode as its four octal digits ("0660").
+std::string octal_mode(std::uint32_t mode);
 
 /// `text` as a TOML basic string, escaped and truncated to a readable length.
 std::string quote(std::string_view text);

@@ -317,6 +317,37 @@ TEST(ConfigValues, SocketModeIsAnOctalString) {
   }
 }
 
+TEST(ConfigValues, SocketGroupsAreGroupNamesAndTheRateLimitIsPositive) {
+  const Config c = parse_config(
+      minimal_with("[socket]\ngroup = \"robot\"\nread_only_group = \"watch.ers\"\nmode = \"0666\"\n"
+                   "max_requests_per_s = 100"));
+  EXPECT_EQ(c.socket.group, "robot");
+  EXPECT_EQ(c.socket.read_only_group, "watch.ers");
+  EXPECT_EQ(c.socket.max_requests_per_s, 100u);
+  EXPECT_TRUE(c.warnings.empty());
+  const Config d = parse_config(kMinimal);
+  EXPECT_EQ(d.socket.group, "");
+  EXPECT_EQ(d.socket.read_only_group, "");
+  EXPECT_EQ(d.socket.max_requests_per_s, 2000u);
+  for (const char* bad : {"group = \"-robot\"", "group = \"robot team\"", "group = \"\"", "read_only_group = 7",
+                          "max_requests_per_s = 0", "max_requests_per_s = 2.5"}) {
+    SCOPED_TRACE(bad);
+    const std::string key = std::string(bad).substr(0, std::string(bad).find(' '));
+    EXPECT_NE(error_of(minimal_with(std::string("[socket]\n") + bad)).find("socket." + key), std::string::npos);
+  }
+}
+
+// Members of the read-only group connect through the mode's bits for others; without them the
+// group is configured but cannot reach the socket: said at every start.
+TEST(ConfigValues, AReadOnlyGroupWithoutOthersWriteBitOnTheSocketIsWarnedAbout) {
+  const Config c = parse_config(minimal_with("[socket]\nread_only_group = \"users\""));
+  ASSERT_EQ(c.warnings.size(), 1u);
+  EXPECT_NE(c.warnings[0].find("socket.read_only_group: the socket's mode 0660 lets no one outside its owner and "
+                               "socket.group connect"),
+            std::string::npos)
+      << c.warnings[0];
+}
+
 TEST(ConfigValues, DefaultSocketFollowsServoloopRuntimeDir) {
   EnvGuard env("SERVOLOOP_RUNTIME_DIR", "/tmp/servoloop-test-runtime");
   EXPECT_EQ(parse_config(kMinimal).socket.path, fs::path("/tmp/servoloop-test-runtime/servoloopd.sock"));
@@ -595,7 +626,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
   };
   // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, dynamics,
   // fault, trajectory
-  ASSERT_EQ(keys.size(), 6u + 11u + 5u + 3u + 4u + 13u + 9u + 15u + 5u + 2u + 7u + 6u + 10u + 3u);
+  ASSERT_EQ(keys.size(), 6u + 11u + 8u + 3u + 4u + 13u + 9u + 15u + 5u + 2u + 7u + 6u + 10u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

@@ -108,6 +108,9 @@ struct SocketConfig {
   std::size_t max_clients = 16;          ///< connected at once; a new one replaces the quietest
   std::uint32_t idle_timeout_ms = 60000;  ///< a client without a request this long is closed [ms]
   std::size_t max_unread_bytes = 262144;  ///< replies a client may leave unread before it is closed
+  std::string group;            ///< members may send every request; the socket file is given to it
+  std::string read_only_group;  ///< members may send "status" only
+  std::uint32_t max_requests_per_s = 2000;  ///< per client; more wait (the client's writes block)
 };
 
 /// `[telemetry]`: recording of one record per (decimated) cycle.
