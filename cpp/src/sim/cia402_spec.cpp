@@ -4,6 +4,7 @@
 #include <cstdint>
 #include <numeric>
 #include <string>
+#include <string_view>
 
 #include "servoloop/sim/simulated_cia402_drive.hpp"
 #include "spec_options.hpp"
@@ -11,6 +12,34 @@
 namespace servoloop::sim {
 
 namespace co = drivers::canopen;
+
+namespace {
+
+// The name of a gain the spec gives under either its own key or its former CSP-law key (which
+// keeps its old meaning), or key when it gives neither; both at once is an error.
+const char* gain_key(SpecOptions& opts, const char* key, const char* former) {
+  if (!opts.has(former)) return key;
+  if (opts.has(key)) opts.bad(former, opts.text(former, ""), std::string("either ") + key + " or " + former + ", not both");
+  return former;
+}
+
+// The cascade's gains. The former CSP law tau = kp (p_target - p) + kd (v_offset - v) is the
+// cascade's proportional part, so kd is the velocity gain kv and kp is kv * pos_gain.
+void read_cascade(SpecOptions& opts, SimulatedCia402DriveParams& p) {
+  const char* kv = gain_key(opts, "kv", "kd");
+  p.kv_nm_s_per_rad = opts.number(kv, p.kv_nm_s_per_rad, 0.0, 1e6, "number 0..1e6 [N m s/rad]");
+  if (gain_key(opts, "pos_gain", "kp") == std::string_view("kp")) {
+    const double kp = opts.number("kp", 0.0, 0.0, 1e6, "number 0..1e6 [N m/rad]");
+    if (p.kv_nm_s_per_rad <= 0.0) opts.bad("kp", opts.text("kp", ""), "kp only with kv (or kd) > 0: pos_gain = kp / kv");
+    p.position_gain_per_s = kp / p.kv_nm_s_per_rad;
+  } else {
+    p.position_gain_per_s = opts.number("pos_gain", p.position_gain_per_s, 0.0, 1e6, "number 0..1e6 [1/s]");
+  }
+  p.velocity_integral_time_s =
+      opts.number("tn_ms", p.velocity_integral_time_s * 1e3, 0.0, 1e6, "number 0..1e6 [ms], 0 = no integral action") * 1e-3;
+}
+
+}  // namespace
 
 std::unique_ptr<SimulatedDrive> make_simulated_cia402(const MotorSpec& spec) {
   SpecOptions opts(spec);
@@ -32,9 +61,7 @@ std::unique_ptr<SimulatedDrive> make_simulated_cia402(const MotorSpec& spec) {
   p.command_timeout_ns = static_cast<std::int64_t>(std::llround(
       opts.number("timeout_ms", static_cast<double>(p.command_timeout_ns) * 1e-6, 0.0, 1e6,
                   "number 0..1e6 [ms], 0 disables the command timeout") * 1e6));
-  p.kp_nm_per_rad = opts.number("kp", p.kp_nm_per_rad, 0.0, 1e6, "number 0..1e6 [N m/rad]");
-  p.kd_nm_s_per_rad = opts.number("kd", p.kd_nm_s_per_rad, 0.0, 1e6, "number 0..1e6 [N m s/rad]");
-  p.kv_nm_s_per_rad = opts.number("kv", p.kv_nm_s_per_rad, 0.0, 1e6, "number 0..1e6 [N m s/rad]");
+  read_cascade(opts, p);
   opts.finish();
   // The plant's gear is the dictionary's 6091h, to 1/1000 of a turn, as a reduced fraction.
   const auto motor_revs = static_cast<std::uint32_t>(std::llround(spec.motor.gear_ratio * 1000.0));

@@ -39,6 +39,8 @@ std::unique_ptr<SimulatedDrive> make_simulated_odrive(const MotorSpec& spec) {
   p.vel_gain = f("vel_gain", p.vel_gain, 0.0, 1e6, "number 0..1e6 [N m/(turn/s)]");
   p.vel_integrator_gain = f("vel_integrator_gain", p.vel_integrator_gain, 0.0, 1e6, "number 0..1e6 [N m/turn]");
   p.vel_limit_turns_s = f("vel_limit", p.vel_limit_turns_s, 1e-6, 1e6, "number > 0 [turn/s]");
+  p.vel_limit_tolerance = f("vel_limit_tolerance", p.vel_limit_tolerance, 1.0, 1e6,
+                            "number 1..1e6 [ratio to vel_limit at which the axis disarms]");
   p.current_limit_a = f("current_limit", p.current_limit_a, 1e-6, 1e6, "number > 0 [A]");
   p.torque_constant_nm_per_a = f("kt", p.torque_constant_nm_per_a, 1e-6, 1e3, "number > 0 [N m/A]");
   p.bus_voltage_v = f("bus_voltage", p.bus_voltage_v, 1.0, 1000.0, "number 1..1000 [V]");

@@ -22,22 +22,25 @@ constexpr std::string_view kKeys =
     "protocol, bus, id, model, inertia, gear, load_inertia, viscous, coulomb, torque_limit, position";
 
 // Plant defaults of a motor given on the command line: a light joint with a little friction.
-constexpr double kDefaultInertia = 1e-3;       // [kg m^2]
-constexpr double kDefaultLoadInertia = 1e-2;   // [kg m^2]
-constexpr double kDefaultViscous = 0.05;       // [N m s/rad]
-constexpr double kDefaultCoulomb = 0.05;       // [N m]
+constexpr DcMotorParams kDefaultPlant{1e-3, 1.0, 1e-2, 0.05, 0.05};  // inertia, gear, load, viscous, coulomb
+// An ODrive's by default: the bare motor (no load, light friction) that the firmware's default
+// gains and torque (10 A * 0.04 N m/A = 0.4 N m) are for; the joint plant above needs 0.68 N m
+// at the default vel_limit of 2 turn/s, so the default axis could not reach it.
+constexpr DcMotorParams kDefaultOdrivePlant{1e-3, 1.0, 0.0, 1e-3, 0.01};
 
-/// One protocol servoloop-sim simulates: its --motor protocol= name, its own keys, its factory.
+/// One protocol servoloop-sim simulates: its --motor protocol= name, its own keys, its factory,
+/// and the plant a spec of it starts from.
 struct SimProtocol {
   std::string_view name;
   std::string_view keys;
   std::unique_ptr<SimulatedDrive> (*make)(const MotorSpec&);
+  DcMotorParams plant;
 };
 
 constexpr std::array kProtocols{
-    SimProtocol{drivers::mit::kProtocolName, kSimMitKeys, make_simulated_mit_drive},
-    SimProtocol{drivers::odrive::kProtocolName, kSimOdriveKeys, make_simulated_odrive},
-    SimProtocol{drivers::cia402::kProtocolName, kSimCia402Keys, make_simulated_cia402},
+    SimProtocol{drivers::mit::kProtocolName, kSimMitKeys, make_simulated_mit_drive, kDefaultPlant},
+    SimProtocol{drivers::odrive::kProtocolName, kSimOdriveKeys, make_simulated_odrive, kDefaultOdrivePlant},
+    SimProtocol{drivers::cia402::kProtocolName, kSimCia402Keys, make_simulated_cia402, kDefaultPlant},
 };
 
 const SimProtocol* find_protocol(std::string_view name) {
@@ -139,6 +142,30 @@ bool is_plain_text(std::string_view v) {
   return true;
 }
 
+// Calls fn(item) for each comma-separated item of a spec.
+template <typename Fn>
+void for_each_item(std::string_view spec, Fn fn) {
+  std::string_view rest = spec;
+  while (!rest.empty()) {
+    const auto comma = rest.find(',');
+    fn(rest.substr(0, comma));
+    rest = comma == std::string_view::npos ? std::string_view{} : rest.substr(comma + 1);
+  }
+}
+
+// The plant a spec starts from: its protocol's (the last protocol= wins, as in parsing; an
+// unknown one is reported by the parser).
+DcMotorParams default_plant(std::string_view spec) {
+  const SimProtocol* protocol = find_protocol(kDefaultSimProtocol);
+  for_each_item(spec, [&protocol](std::string_view item) {
+    constexpr std::string_view kKey = "protocol=";
+    if (item.starts_with(kKey)) {
+      if (const SimProtocol* named = find_protocol(item.substr(kKey.size()))) protocol = named;
+    }
+  });
+  return protocol->plant;
+}
+
 }  // namespace
 
 std::string_view motor_spec_keys() noexcept { return kKeys; }
@@ -154,13 +181,9 @@ std::string protocol_keys() {
 MotorSpec parse_motor_spec(std::string_view spec) {
   MotorSpec out;
   out.text = std::string(spec);
-  out.motor = DcMotorParams{kDefaultInertia, 1.0, kDefaultLoadInertia, kDefaultViscous, kDefaultCoulomb, 0.0};
+  out.motor = default_plant(spec);
   Parser p{out};
-  std::string_view rest = spec;
-  while (!rest.empty()) {
-    const auto comma = rest.find(',');
-    const std::string_view item = rest.substr(0, comma);
-    rest = comma == std::string_view::npos ? std::string_view{} : rest.substr(comma + 1);
+  for_each_item(spec, [&](std::string_view item) {
     const auto eq = item.find('=');
     if (eq == std::string_view::npos || eq == 0) {
       throw ConfigError("--motor '" + std::string(spec) + "': '" + std::string(item) +
@@ -170,7 +193,7 @@ MotorSpec parse_motor_spec(std::string_view spec) {
     const auto value = item.substr(eq + 1);
     if (!is_plain_text(value)) bad(spec, key, value, "text without quotes, backslashes or control characters");
     if (!p.set(key, value)) out.options.emplace_back(std::string(key), std::string(value));
-  }
+  });
   if (!p.have_id) {
     throw ConfigError("--motor '" + std::string(spec) + "': id is missing (accepted: id=N, the node id)");
   }

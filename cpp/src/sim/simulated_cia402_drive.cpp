@@ -36,8 +36,8 @@ void validate(const SimulatedCia402DriveParams& p) {
   }
   if (p.command_timeout_ns < 0) throw ConfigError(who + ": command timeout must be >= 0 ns (0 disables it)");
   const auto ok = [](double g) { return std::isfinite(g) && g >= 0.0; };
-  if (!ok(p.kp_nm_per_rad) || !ok(p.kd_nm_s_per_rad) || !ok(p.kv_nm_s_per_rad)) {
-    throw ConfigError(who + ": gains kp, kd, kv must be finite and >= 0");
+  if (!ok(p.position_gain_per_s) || !ok(p.kv_nm_s_per_rad) || !ok(p.velocity_integral_time_s)) {
+    throw ConfigError(who + ": position gain, velocity gain kv and integral time must be finite and >= 0");
   }
 }
 

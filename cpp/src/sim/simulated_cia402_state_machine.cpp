@@ -1,5 +1,5 @@
 // SimulatedCia402Drive's CiA 402 state machine (controlword, faults, statusword) and its CSP /
-// CSV / CST control laws.
+// CSV / CST control: a position P -> velocity PI cascade (Beckhoff AX5000 structure).
 #include "servoloop/sim/simulated_cia402_drive.hpp"
 
 #include <algorithm>
@@ -25,6 +25,7 @@ void SimulatedCia402Drive::enter(State s) noexcept {
     set(od::kTargetPosition, 0, get(od::kPositionActual));
     since_rpdo_s_ = 0.0;
     following_error_s_ = 0.0;
+    velocity_integral_nm_ = 0.0;
     timed_out_ = false;
   }
   state_ = s;
@@ -114,26 +115,39 @@ std::uint16_t SimulatedCia402Drive::statusword() const noexcept {
   return s;
 }
 
+double SimulatedCia402Drive::velocity_loop(double command_rad_s, double torque_ff_nm, double limit_nm,
+                                           double dt_s) noexcept {
+  const double error = command_rad_s - velocity_rad_s();
+  const double kv = params_.kv_nm_s_per_rad;
+  const double wanted = kv * error + velocity_integral_nm_ + torque_ff_nm;
+  const double tau = std::clamp(wanted, -limit_nm, limit_nm);
+  // Anti-windup by conditional integration: at the torque limit the integral only moves back
+  // out of saturation, and it never exceeds the limit itself.
+  const double tn = params_.velocity_integral_time_s;
+  if (tn > 0.0 && (tau == wanted || error * wanted < 0.0)) {
+    velocity_integral_nm_ = std::clamp(velocity_integral_nm_ + kv / tn * error * dt_s, -limit_nm, limit_nm);
+  }
+  return tau;
+}
+
 double SimulatedCia402Drive::control_torque(double dt_s) noexcept {
-  const double v = velocity_rad_s();
+  const auto& s = scaling_;
+  const double limit = s.torque_from_drive(static_cast<std::int16_t>(get(od::kMaxTorque)));
   if (state_ == State::kQuickStopActive) {
-    // Follow the ramp: its deceleration through the joint inertia, plus velocity feedback.
+    // The velocity loop follows the ramp, its deceleration through the joint inertia fed forward.
     const double ramp = quick_stop_velocity_rad_s_;
     const double a = ramp == 0.0 ? 0.0 : std::copysign(quick_stop_deceleration_rad_s2(), ramp);
-    const double tau = -plant_.params().joint_inertia() * a + params_.kv_nm_s_per_rad * (ramp - v);
-    const double limit = scaling_.torque_from_drive(static_cast<std::int16_t>(get(od::kMaxTorque)));
-    return std::clamp(tau, -limit, limit);
+    return velocity_loop(ramp, -plant_.params().joint_inertia() * a, limit, dt_s);
   }
-  if (state_ != State::kOperationEnabled) return 0.0;
-  const auto& s = scaling_;
+  if (state_ != State::kOperationEnabled) {
+    velocity_integral_nm_ = 0.0;
+    return 0.0;
+  }
   const double t_ff = s.torque_from_drive(static_cast<std::int16_t>(get_signed(od::kTorqueOffset)));
-  double tau = 0.0;
+  const double v_ff = s.velocity_from_drive(get_signed(od::kVelocityOffset));
   switch (c402::decode_mode(static_cast<std::int8_t>(get(od::kModesDisplay))).value_or(c402::Mode::kCyclicSyncTorque)) {
     case c402::Mode::kCyclicSyncPosition: {
       const std::int32_t target = get_signed(od::kTargetPosition);
-      const double v_ff = s.velocity_from_drive(get_signed(od::kVelocityOffset));
-      tau = params_.kp_nm_per_rad * (s.position_from_drive(target) - position_rad()) +
-            params_.kd_nm_s_per_rad * (v_ff - v) + t_ff;
       const std::uint32_t window = get(od::kFollowingErrorWindow);
       const double error = std::abs(static_cast<double>(target) - static_cast<double>(get_signed(od::kPositionActual)));
       following_error_s_ = (window != kFollowingErrorOff && error > window) ? following_error_s_ + dt_s : 0.0;
@@ -141,17 +155,15 @@ double SimulatedCia402Drive::control_torque(double dt_s) noexcept {
         raise_fault(kEmcyFollowingError, kRegisterProfile);
         return 0.0;
       }
-      break;
+      const double v_cmd = params_.position_gain_per_s * (s.position_from_drive(target) - position_rad()) + v_ff;
+      return velocity_loop(v_cmd, t_ff, limit, dt_s);
     }
     case c402::Mode::kCyclicSyncVelocity:
-      tau = params_.kv_nm_s_per_rad * (s.velocity_from_drive(get_signed(od::kTargetVelocity)) - v) + t_ff;
-      break;
-    case c402::Mode::kCyclicSyncTorque:
-      tau = s.torque_from_drive(static_cast<std::int16_t>(get_signed(od::kTargetTorque))) + t_ff;
-      break;
+      return velocity_loop(s.velocity_from_drive(get_signed(od::kTargetVelocity)) + v_ff, t_ff, limit, dt_s);
+    case c402::Mode::kCyclicSyncTorque: break;
   }
-  const double limit = s.torque_from_drive(static_cast<std::int16_t>(get(od::kMaxTorque)));
-  return std::clamp(tau, -limit, limit);
+  velocity_integral_nm_ = 0.0;  // CST: the velocity loop is not in use
+  return std::clamp(s.torque_from_drive(static_cast<std::int16_t>(get_signed(od::kTargetTorque))) + t_ff, -limit, limit);
 }
 
 void SimulatedCia402Drive::update_actuals() noexcept {

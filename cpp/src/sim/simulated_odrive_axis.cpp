@@ -16,6 +16,8 @@ namespace od = drivers::odrive;
 namespace {
 
 constexpr double kTwoPi = 2.0 * std::numbers::pi;
+// controller.cpp: "vel_integrator_torque_ *= 0.99f" per control loop while the torque is limited.
+constexpr double kSaturatedIntegratorDecay = 0.99;
 
 void require(bool ok, const std::string& who, const char* what) {
   if (!ok) throw ConfigError(who + ": " + what);
@@ -46,6 +48,7 @@ void validate(const SimulatedOdriveParams& p) {
   require(positive_finite(p.vel_limit_turns_s) && positive_finite(p.current_limit_a) &&
               positive_finite(p.torque_constant_nm_per_a),
           who, "velocity limit, current limit and torque constant must be finite and > 0");
+  require(p.vel_limit_tolerance >= 1.0F, who, "velocity limit tolerance must be >= 1 (infinity disables the overspeed error)");
   require(std::isfinite(p.bus_voltage_v) && std::isfinite(p.fet_temperature_c), who,
           "bus voltage and temperature must be finite");
 }
@@ -121,6 +124,8 @@ void SimulatedOdriveAxis::act_on(const od::Message& message) noexcept {
           }
           if (known_mode) control_mode_ = static_cast<od::ControlMode>(m.control_mode);
           input_mode_ = m.input_mode;
+          // control_mode_updated(): position control starts from where the axis is.
+          if (control_mode_ == od::ControlMode::kPosition) input_pos_turns_ = position_turns();
         } else if constexpr (std::is_same_v<T, od::SetInputPos>) {
           ++counters_.inputs;
           input_pos_turns_ = m.input_pos_turns;
@@ -264,29 +269,38 @@ void SimulatedOdriveAxis::disarm(std::uint32_t error_bit) noexcept {
 }
 
 double SimulatedOdriveAxis::controller_torque(double dt_s) noexcept {
+  // Controller::update() of controller.cpp (fw-v0.5.6) in PASSTHROUGH input mode, in its order.
   const SimulatedOdriveParams& p = live_;
   const double vel = velocity_turns_s();
   const double vel_limit = p.vel_limit_turns_s;
-  double torque = 0.0;
-  double vel_error = 0.0;
-  if (control_mode_ == od::ControlMode::kTorque) {
-    // Torque mode keeps the velocity inside the limit by the velocity gain (enable_torque_mode_vel_limit).
-    torque = std::clamp(input_torque_nm_, (-vel_limit - vel) * p.vel_gain, (vel_limit - vel) * p.vel_gain);
-  } else {
-    double vel_des = input_vel_turns_s_;
-    if (control_mode_ == od::ControlMode::kPosition) vel_des += p.pos_gain * (input_pos_turns_ - position_turns());
-    vel_des = std::clamp(vel_des, -vel_limit, vel_limit);
-    vel_error = vel_des - vel;
-    torque = p.vel_gain * vel_error + integrator_nm_ + input_torque_nm_;
+  const double torque_limit = static_cast<double>(p.current_limit_a) * p.torque_constant_nm_per_a;
+  // Setpoints are clamped to their limits before the loops see them.
+  double torque = std::clamp(input_torque_nm_, -torque_limit, torque_limit);
+  double vel_des = std::clamp(input_vel_turns_s_, -vel_limit, vel_limit);
+  if (control_mode_ == od::ControlMode::kPosition) vel_des += p.pos_gain * (input_pos_turns_ - position_turns());
+  vel_des = std::clamp(vel_des, -vel_limit, vel_limit);
+  // The overspeed error is checked in every control mode (enable_overspeed_error).
+  if (std::abs(vel) > static_cast<double>(p.vel_limit_tolerance) * vel_limit) {
+    disarm(od::bit(od::ErrorBit::kVelocityLimitViolation));
+    return 0.0;
   }
-  const double limit = static_cast<double>(p.current_limit_a) * p.torque_constant_nm_per_a;
-  const bool limited = std::abs(torque) > limit;
-  torque = std::clamp(torque, -limit, limit);
-  // Anti-windup as in the firmware: bleed the integrator while saturated, else integrate.
-  if (limited) {
-    integrator_nm_ *= 0.99;
-  } else if (control_mode_ != od::ControlMode::kTorque) {
-    integrator_nm_ += p.vel_integrator_gain * dt_s * vel_error;
+  if (control_mode_ == od::ControlMode::kTorque) {
+    // enable_torque_mode_vel_limit: the velocity gain keeps the velocity inside the limit.
+    torque = std::clamp(torque, (-vel_limit - vel) * p.vel_gain, (vel_limit - vel) * p.vel_gain);
+    integrator_nm_ = 0.0;  // the firmware resets the integrator while it is not in use
+    torque = std::clamp(torque, -torque_limit, torque_limit);
+  } else {
+    const double vel_error = vel_des - vel;
+    torque += p.vel_gain * vel_error + integrator_nm_;
+    const bool limited = std::abs(torque) > torque_limit;
+    torque = std::clamp(torque, -torque_limit, torque_limit);
+    // Anti-windup as the firmware's: while saturated the integrator decays by 0.99 per control
+    // loop (kOdriveControlLoopHz, whatever our sub-step), else it integrates.
+    if (limited) {
+      integrator_nm_ *= std::pow(kSaturatedIntegratorDecay, dt_s * kOdriveControlLoopHz);
+    } else {
+      integrator_nm_ += p.vel_integrator_gain * dt_s * vel_error;
+    }
   }
   return std::isfinite(torque) ? torque : 0.0;
 }

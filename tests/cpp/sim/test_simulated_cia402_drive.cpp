@@ -454,3 +454,136 @@ TEST(SimulatedCia402Lockstep, SeededRandomFramesNeverCrashEitherSide) {
   EXPECT_GT(rig.sim.counters().malformed + d.counters().malformed, 1000u);
   EXPECT_TRUE(std::isfinite(rig.sim.position_rad()));
 }
+
+// ---- the drive's control cascade (issue 15 item 5) -------------------------------------------------
+
+namespace {
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+/// The plant servoloop-sim gives a protocol=cia402 motor by default, limited at 6072h (3 N m).
+DcMotorParams default_plant() {
+  DcMotorParams m = servoloop::sim::parse_motor_spec("protocol=cia402,id=5").motor;
+  m.torque_limit = 3.0;
+  return m;
+}
+
+/// 606Ch velocity actual value [increments/s], averaged over `cycles` control cycles of cmd.
+double mean_velocity_actual(Rig& rig, Cia402Drive& d, const JointCommand& cmd, int cycles) {
+  double sum = 0.0;
+  for (int i = 0; i < cycles; ++i) {
+    rig.cycle(d, &cmd);
+    sum += static_cast<std::int32_t>(*rig.sim.object(c402::od::kVelocityActual, 0));
+  }
+  return sum / cycles;
+}
+
+/// A drive in CSV at `target_rev_s` [rev/s] for `settle_cycles` cycles; returns 606Ch's mean over 500 more.
+double csv_steady_velocity(Rig& rig, double target_rev_s, int settle_cycles = 1000) {
+  Cia402Drive d{host(c402::Mode::kCyclicSyncVelocity)};
+  rig.configure(d);
+  EXPECT_TRUE(rig.enable(d));
+  const JointCommand cmd{0, target_rev_s * kTwoPi, 0, 0, 0};
+  for (int i = 0; i < settle_cycles; ++i) rig.cycle(d, &cmd);
+  return mean_velocity_actual(rig, d, cmd, 500);
+}
+
+}  // namespace
+
+TEST(SimulatedCia402Cascade, CsvHoldsOneRevPerSecondWithoutSteadyStateError) {
+  // Proportional-only, the default plant's friction held it at 58,630 increments/s.
+  Rig rig(sim_params(), default_plant());
+  EXPECT_NEAR(csv_steady_velocity(rig, 1.0), 65536.0, 0.005 * 65536.0);
+}
+
+TEST(SimulatedCia402Cascade, CsvHoldsItsVelocityAgainstALoadTorque) {
+  DcMotorParams loaded = default_plant();
+  loaded.coulomb = 1.0;  // a constant 1 N m against the motion, a third of 6072h
+  Rig rig(sim_params(), loaded);
+  EXPECT_NEAR(csv_steady_velocity(rig, 1.0), 65536.0, 0.005 * 65536.0);
+  EXPECT_NEAR(rig.sim.torque_nm(), 1.0 + loaded.viscous * kTwoPi, 0.02);  // the integral carries the load
+}
+
+TEST(SimulatedCia402Cascade, CspTracksAStepWithoutSteadyStateError) {
+  Rig rig(sim_params(), default_plant());
+  Cia402Drive d{host(c402::Mode::kCyclicSyncPosition)};
+  rig.configure(d);
+  ASSERT_TRUE(rig.enable(d));
+  const JointCommand step{1.0, 0, 0, 0, 0};
+  for (int i = 0; i < 1500; ++i) rig.cycle(d, &step);
+  // Against 0.05 N m of stiction a proportional cascade would stop 5 mrad short (c / (kv pos_gain)).
+  const double increment_rad = kTwoPi / 65536.0;
+  EXPECT_NEAR(rig.sim.position_rad(), 1.0, 2 * increment_rad);
+  EXPECT_NEAR(d.state().position_rad, 1.0, 2 * increment_rad);
+}
+
+TEST(SimulatedCia402Cascade, CspTracksARampWithTheVelocityOffsetWithoutSteadyStateError) {
+  Rig rig(sim_params(), default_plant());
+  auto p = host(c402::Mode::kCyclicSyncPosition);
+  p.rpdos = servoloop::drivers::default_rpdos(c402::Mode::kCyclicSyncPosition);
+  co::PdoConfig feedforward;  // RPDO2: 60B1h, the host's velocity feedforward
+  feedforward.number = 2;
+  feedforward.mapping.add({c402::od::kVelocityOffset, 0, 32});
+  p.rpdos.push_back(feedforward);
+  Cia402Drive d{p};
+  rig.configure(d);
+  ASSERT_TRUE(rig.enable(d));
+  constexpr double kRate = 1.0;  // [rad/s]
+  double lag_sum = 0.0;
+  double target = 0.0;
+  constexpr int kCycles = 2000;
+  for (int i = 0; i < kCycles; ++i) {
+    target = kRate * 1e-9 * static_cast<double>(rig.now_ns);
+    const JointCommand ramp{target, kRate, 0, 0, 0};
+    rig.cycle(d, &ramp);
+    if (i >= kCycles - 500) lag_sum += target - rig.sim.position_rad();
+  }
+  // Each target holds for one SYNC period while the joint moves on at the ramp's rate: the mean
+  // lag behind the target of the last SYNC is minus half a period's travel, and no more.
+  const double mean_lag = lag_sum / 500.0;
+  EXPECT_NEAR(mean_lag, -0.5 * kRate * 1e-3, 0.2 * kRate * 1e-3);
+  EXPECT_NEAR(rig.sim.velocity_rad_s(), kRate, 0.01 * kRate);
+}
+
+TEST(SimulatedCia402Cascade, TheIntegralDoesNotWindUpAtTheTorqueLimit) {
+  auto sp = sim_params();
+  sp.max_torque_per_mille = 500;  // 0.5 N m: the default plant tops out at (0.5 - 0.05) / 0.05 = 9 rad/s
+  DcMotorParams plant = default_plant();
+  plant.torque_limit = 0.5;
+  Rig rig(sp, plant);
+  Cia402Drive d{host(c402::Mode::kCyclicSyncVelocity)};
+  rig.configure(d);
+  ASSERT_TRUE(rig.enable(d));
+  const JointCommand out_of_reach{0, 5.0 * kTwoPi, 0, 0, 0};
+  for (int i = 0; i < 2000; ++i) rig.cycle(d, &out_of_reach);
+  EXPECT_NEAR(rig.sim.velocity_rad_s(), 9.0, 0.05);
+  EXPECT_NEAR(rig.sim.torque_nm(), 0.5, 1e-3);
+  // Two seconds at the limit leave no wound-up integral: a reachable command is held within
+  // 0.3 s (a wound-up one would stay at the limit for seconds).
+  const JointCommand reachable{0, kTwoPi, 0, 0, 0};
+  for (int i = 0; i < 300; ++i) rig.cycle(d, &reachable);
+  EXPECT_NEAR(mean_velocity_actual(rig, d, reachable, 100), 65536.0, 0.005 * 65536.0);
+}
+
+TEST(SimulatedCia402Factory, FormerCspKeysSetTheCascadesProportionalPart) {
+  auto spec = servoloop::sim::parse_motor_spec("protocol=cia402,id=7,kp=30,kd=2,tn_ms=25");
+  auto drive = servoloop::sim::make_simulated_cia402(spec);
+  const auto& p = dynamic_cast<SimulatedCia402Drive&>(*drive).params();
+  EXPECT_DOUBLE_EQ(p.kv_nm_s_per_rad, 2.0);
+  EXPECT_DOUBLE_EQ(p.position_gain_per_s, 15.0);  // kp = kv * pos_gain
+  EXPECT_DOUBLE_EQ(p.velocity_integral_time_s, 0.025);
+  const auto plain = servoloop::sim::make_simulated_cia402(servoloop::sim::parse_motor_spec("protocol=cia402,id=7"));
+  const auto& defaults = dynamic_cast<SimulatedCia402Drive&>(*plain).params();
+  EXPECT_DOUBLE_EQ(defaults.position_gain_per_s, 20.0);
+  EXPECT_DOUBLE_EQ(defaults.kv_nm_s_per_rad, 0.5);
+  EXPECT_DOUBLE_EQ(defaults.velocity_integral_time_s, 0.04);
+  for (const char* both : {"protocol=cia402,id=7,kv=1,kd=1", "protocol=cia402,id=7,kp=10,pos_gain=10",
+                           "protocol=cia402,id=7,kv=0,kp=10"}) {
+    try {
+      (void)servoloop::sim::make_simulated_cia402(servoloop::sim::parse_motor_spec(both));
+      ADD_FAILURE() << "accepted " << both;
+    } catch (const ConfigError& e) {
+      EXPECT_NE(std::string(e.what()).find("accepted"), std::string::npos) << e.what();
+    }
+  }
+}

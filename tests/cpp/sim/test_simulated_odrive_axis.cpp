@@ -57,8 +57,8 @@ SimulatedOdriveParams axis_params() {
 /// Host and axis on one hub, advanced together: the host sends, then the axis serves and
 /// integrates one control period in sub-steps, then the host reads.
 struct Rig {
-  explicit Rig(OdriveCommandMode mode, SimulatedOdriveParams p = axis_params())
-      : drive(OdriveDriveParams{p.node_id, kGear, mode}), axis(p, plant()) {}
+  explicit Rig(OdriveCommandMode mode, SimulatedOdriveParams p = axis_params(), const DcMotorParams& m = plant())
+      : drive(OdriveDriveParams{p.node_id, m.gear_ratio, mode}), axis(p, m) {}
 
   void send(std::span<const Frame> frames) { ASSERT_EQ(host.send_batch(frames), frames.size()); }
   void enable() {
@@ -366,4 +366,101 @@ TEST(SimulatedOdriveAxis, FactoryReadsItsKeysAndRejectsBadOnes) {
   bad = spec;
   bad.model = "AK80-6";
   expect_error(bad, "model");
+}
+
+// ---- the firmware's cascade at its defaults (issue 15 item 5) --------------------------------------
+
+namespace {
+
+constexpr double kTwoPi = 2.0 * std::numbers::pi;
+
+/// The firmware's defaults; only the node id and the estimate rate (what the host sees) are ours.
+SimulatedOdriveParams firmware_defaults() {
+  SimulatedOdriveParams p;
+  p.node_id = 3;
+  p.encoder_period_ns = 1'000'000;
+  return p;
+}
+
+/// The plant servoloop-sim gives a protocol=odrive motor by default (gear 1: turns are the joint's).
+DcMotorParams default_odrive_plant() { return servoloop::sim::parse_motor_spec("protocol=odrive,id=3").motor; }
+
+/// Velocity mode at vel_turns_s for settle_ms, then the mean velocity estimate [turn/s] over 500 ms more.
+double steady_velocity_turns_s(Rig& rig, double vel_turns_s, int settle_ms) {
+  JointCommand c;
+  c.velocity_rad_s = vel_turns_s * kTwoPi / rig.axis.plant().params().gear_ratio;
+  rig.run_ms(settle_ms, c);
+  double sum = 0.0;
+  for (int i = 0; i < 500; ++i) {
+    rig.run_ms(1, c);
+    sum += rig.axis.velocity_turns_s();
+  }
+  return sum / 500.0;
+}
+
+}  // namespace
+
+TEST(SimulatedOdriveCascade, DefaultAxisReachesItsVelocityCommandAndIsHeldAtVelLimit) {
+  Rig rig(OdriveCommandMode::kVelocity, firmware_defaults(), default_odrive_plant());
+  rig.enable();
+  EXPECT_NEAR(steady_velocity_turns_s(rig, 1.5, 2000), 1.5, 0.01 * 1.5);
+  // vel_limit (2 turn/s) clamps a 3 turn/s command; below vel_limit_tolerance * vel_limit, no error.
+  EXPECT_NEAR(steady_velocity_turns_s(rig, 3.0, 2000), 2.0, 0.01 * 2.0);
+  EXPECT_TRUE(rig.axis.enabled());
+  EXPECT_EQ(rig.axis.active_errors(), 0u);
+}
+
+TEST(SimulatedOdriveCascade, OverspeedBeyondTheToleranceDisarmsWithVelocityLimitViolation) {
+  Rig rig(OdriveCommandMode::kVelocity, firmware_defaults(), default_odrive_plant());
+  rig.enable();
+  EXPECT_NEAR(steady_velocity_turns_s(rig, 1.5, 2000), 1.5, 0.015);
+  // Lowering vel_limit to 1 turn/s leaves the axis at 1.5 > 1.2 * 1 turn/s: the firmware's
+  // overspeed check (enable_overspeed_error) disarms it.
+  Frame f;
+  od::encode(3, od::SetLimits{1.0F, 10.0F}, f);
+  rig.send(std::span<const Frame>(&f, 1));
+  rig.run_ms(2);
+  EXPECT_FALSE(rig.axis.enabled());
+  const std::uint32_t violation = od::bit(od::ErrorBit::kVelocityLimitViolation);
+  EXPECT_EQ(rig.axis.active_errors(), violation);
+  EXPECT_EQ(rig.axis.disarm_reason(), violation);
+  rig.run_ms(100);
+  EXPECT_EQ(rig.drive.last_heartbeat().axis_error & violation, violation);
+}
+
+TEST(SimulatedOdriveCascade, DefaultAxisReachesAPositionTarget) {
+  Rig rig(OdriveCommandMode::kPosition, firmware_defaults(), default_odrive_plant());
+  rig.enable();
+  JointCommand c;
+  c.position_rad = 3.0 * kTwoPi;  // 3 turns: the move runs at vel_limit
+  double peak_turns_s = 0.0;
+  for (int i = 0; i < 3000; ++i) {
+    rig.run_ms(1, c);
+    peak_turns_s = std::max(peak_turns_s, std::abs(rig.axis.velocity_turns_s()));
+  }
+  EXPECT_NEAR(rig.axis.position_turns(), 3.0, 1e-3);
+  EXPECT_NEAR(rig.axis.velocity_turns_s(), 0.0, 1e-2);
+  EXPECT_NEAR(peak_turns_s, 2.0, 0.05);  // vel_limit, well inside the overspeed tolerance
+  EXPECT_TRUE(rig.axis.enabled());
+}
+
+TEST(SimulatedOdriveCascade, IntegratorDoesNotWindUpAtTheCurrentLimit) {
+  // A viscous load that needs more than the default 0.4 N m (10 A * 0.04 N m/A) above
+  // (0.4 - 0.05) / 0.05 = 7 rad/s: a 1.5 turn/s command saturates the current (so the joint plant
+  // that servoloop-sim gave an ODrive before topped out at 1.1 turn/s).
+  DcMotorParams heavy = default_odrive_plant();
+  heavy.viscous = 0.05;
+  heavy.coulomb = 0.05;
+  Rig rig(OdriveCommandMode::kVelocity, firmware_defaults(), heavy);
+  rig.enable();
+  const double top = steady_velocity_turns_s(rig, 1.5, 3000);
+  EXPECT_NEAR(top, 7.0 / kTwoPi, 0.01 * 7.0 / kTwoPi);
+  EXPECT_NEAR(rig.axis.torque_setpoint_nm(), 0.4, 0.01);
+  // Saturated for 3.5 s, the integrator decays whenever it would push past the limit: it stays
+  // just below the limit minus the proportional term (it would have grown by 0.45 N m without).
+  const double proportional_nm = (1.5 - top) / 6.0;
+  EXPECT_LE(rig.axis.vel_integrator_torque_nm(), 0.4 - proportional_nm + 1e-3);
+  EXPECT_GE(rig.axis.vel_integrator_torque_nm(), 0.4 - proportional_nm - 0.01);
+  // A reachable command then settles at the PI's own pace (ki / (kv + load) ~ 1.4 s here).
+  EXPECT_NEAR(steady_velocity_turns_s(rig, 0.5, 6000), 0.5, 0.01 * 0.5);
 }

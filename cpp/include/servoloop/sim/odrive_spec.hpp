@@ -11,7 +11,7 @@ namespace servoloop::sim {
 /// The ODrive-specific keys of a servoloop-sim --motor spec (besides the common ones).
 inline constexpr std::string_view kSimOdriveKeys =
     "heartbeat_ms, encoder_ms, torques_ms, watchdog_ms, pos_gain, vel_gain, vel_integrator_gain, vel_limit, "
-    "current_limit, kt, bus_voltage";
+    "vel_limit_tolerance, current_limit, kt, bus_voltage";
 
 /// Build a simulated ODrive axis from a spec (protocol=odrive). Throws ConfigError naming a bad key.
 std::unique_ptr<SimulatedDrive> make_simulated_odrive(const MotorSpec& spec);

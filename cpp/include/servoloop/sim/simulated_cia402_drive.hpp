@@ -3,7 +3,7 @@
 // dictionary (share/eds/servoloop-sim-cia402.eds describes it), an SDO server (expedited and
 // segmented, standard abort codes), NMT states with boot-up and a heartbeat producer, RPDOs and
 // TPDOs mapped from the dictionary (synchronous ones latch / transmit on SYNC), the CiA 402 state
-// machine, the CSP / CSV / CST control laws, the quick stop (ramp on 6085h, then per 605Ah), EMCY
+// machine, the CSP / CSV / CST control (position P -> velocity PI cascade with anti-windup), the quick stop (ramp on 6085h, then per 605Ah), EMCY
 // on faults (following error, a fault commanded through 2000h) and EMCY "error reset" on fault
 // reset, and a heartbeat consumer (1016h) that reacts to its producer's silence per 6007h the way
 // drive firmware on CANopenNode does (docs/protocols/cia402.md, "The drive's own stop").
@@ -53,9 +53,13 @@ struct SimulatedCia402DriveParams {
   std::int16_t abort_connection_option = 1;       ///< 6007h default (CiA 402: 1 = fault signal)
   std::int16_t quick_stop_option = 2;             ///< 605Ah default (CiA 402: 2 = quick stop ramp, then Switch on disabled)
   std::uint32_t quick_stop_deceleration = 655360; ///< 6085h [increments/s^2], motor side (10 rev/s^2 at 65536/rev)
-  double kp_nm_per_rad = 20.0;                    ///< CSP stiffness [N m/rad] (joint side)
-  double kd_nm_s_per_rad = 1.0;                   ///< CSP damping [N m s/rad]
-  double kv_nm_s_per_rad = 0.5;                   ///< CSV velocity gain [N m s/rad]
+  // The control cascade of a servo drive, joint side, structured as Beckhoff's AX5000 (IDNs
+  // S-0-0104 position loop Kv factor, S-0-0100 velocity loop gain, S-0-0101 velocity loop integral
+  // action time): CSP runs position P -> velocity PI, CSV the velocity PI, within 6072h. Real
+  // drives set these per motor; the defaults suit the simulator's default plant (docs/simulator.md).
+  double position_gain_per_s = 20.0;              ///< CSP position loop gain [1/s]: velocity command per position error
+  double kv_nm_s_per_rad = 0.5;                   ///< velocity loop proportional gain [N m s/rad] (CSP, CSV, quick stop)
+  double velocity_integral_time_s = 0.04;         ///< velocity loop integral action time Tn [s]; 0 = proportional only
 };
 
 /// Throws ConfigError naming the bad field.
@@ -211,6 +215,7 @@ class SimulatedCia402Drive final : public SimulatedDrive {
   void raise_fault(std::uint16_t code, std::uint8_t register_bits) noexcept;
   void send_emcy(std::uint16_t code) noexcept;
   double control_torque(double dt_s) noexcept;
+  double velocity_loop(double command_rad_s, double torque_ff_nm, double limit_nm, double dt_s) noexcept;
   void update_actuals() noexcept;
   void update_scaling() noexcept;
   bool write_string(std::uint16_t index, std::span<const std::uint8_t> data) noexcept;
@@ -241,6 +246,7 @@ class SimulatedCia402Drive final : public SimulatedDrive {
   };
   std::array<Consumer, kHeartbeatConsumers> consumers_{};
   double quick_stop_velocity_rad_s_ = 0.0;  // the quick stop ramp's velocity (joint side)
+  double velocity_integral_nm_ = 0.0;       // the velocity loop's integral term [N m]
   SimulatedCia402DriveCounters counters_{};
 };
 

@@ -1,13 +1,13 @@
 #pragma once
 // SimulatedOdriveAxis: one ODrive axis (CANSimple, firmware 0.6) around a DcMotor plant. It keeps
 // the axis state machine (IDLE <-> CLOSED_LOOP_CONTROL, disarm on errors), runs the ODrive
-// controller (torque; velocity PI; position P -> velocity PI, with the velocity limit and the
-// current limit) at every sub-step, sends its cyclic heartbeat and encoder estimates from
-// step(), answers remote (RTR) Get_ requests and Get_Version, reads and writes the watchdog
-// endpoints over RxSdo (TxSdo replies), and, once its watchdog is enabled (by the start-up
-// configuration or over CAN), disarms with WATCHDOG_TIMER_EXPIRED when no frame reaches it for
-// longer than the watchdog timeout. Units on the wire are the motor's:
-// turns = joint rad * gear_ratio / 2 pi, N m at the motor = joint N m / gear_ratio.
+// controller as the firmware's controller.cpp does (torque; velocity PI; position P -> velocity
+// PI; the velocity limit, the overspeed error and the current limit) at every sub-step, sends its
+// cyclic heartbeat and encoder estimates from step(), answers remote (RTR) Get_ requests and
+// Get_Version, reads and writes the watchdog endpoints over RxSdo (TxSdo replies), and, once its
+// watchdog is enabled (by the start-up configuration or over CAN), disarms with
+// WATCHDOG_TIMER_EXPIRED when no frame reaches it for longer than the watchdog timeout. Units on
+// the wire are the motor's: turns = joint rad * gear_ratio / 2 pi, N m at the motor = joint N m / gear_ratio.
 // handle() and step() are noexcept and allocation-free. See docs/protocols/odrive.md.
 #include <cstdint>
 #include <span>
@@ -34,15 +34,24 @@ struct SimulatedOdriveParams {
   drivers::odrive::HardwareVersion hardware{6, 2, 0};   ///< reported by Get_Version
   /// Ids the axis serves over RxSdo (its firmware build's flat_endpoints.json).
   drivers::odrive::WatchdogEndpoints endpoints{};
-  float pos_gain = 20.0F;                          ///< [(turn/s)/turn]
-  float vel_gain = 1.0F / 6.0F;                    ///< [N m/(turn/s)]
-  float vel_integrator_gain = 2.0F / 6.0F;         ///< [N m/turn]
-  float vel_limit_turns_s = 2.0F;                  ///< [turn/s] velocity setpoint clamp and torque-mode limit
-  float current_limit_a = 10.0F;                   ///< [A]
-  float torque_constant_nm_per_a = 0.04F;          ///< [N m/A] motor torque per q-axis current
+  // Controller and motor defaults: ODrive firmware fw-v0.5.6, Firmware/MotorControl/controller.hpp
+  // (Controller::Config_t) and motor.hpp (Motor::Config_t); the 0.6 firmware keeps these values.
+  float pos_gain = 20.0F;                          ///< [(turn/s)/turn] (controller.hpp pos_gain)
+  float vel_gain = 1.0F / 6.0F;                    ///< [N m/(turn/s)] (controller.hpp vel_gain)
+  float vel_integrator_gain = 2.0F / 6.0F;         ///< [N m/turn] (controller.hpp vel_integrator_gain)
+  float vel_limit_turns_s = 2.0F;                  ///< [turn/s] setpoint clamp and torque-mode limit (controller.hpp vel_limit)
+  /// Overspeed: |velocity| > vel_limit_tolerance * vel_limit disarms with VELOCITY_LIMIT_VIOLATION
+  /// (controller.hpp vel_limit_tolerance, enable_overspeed_error true); infinity disables it.
+  float vel_limit_tolerance = 1.2F;
+  float current_limit_a = 10.0F;                   ///< [A] (motor.hpp current_lim)
+  float torque_constant_nm_per_a = 0.04F;          ///< [N m/A] motor torque per q-axis current (motor.hpp torque_constant)
   float bus_voltage_v = 24.0F;                     ///< reported DC bus voltage [V]
   float fet_temperature_c = 25.0F;                 ///< reported power-stage temperature [deg C]
 };
+
+/// Rate of the firmware's control loop [Hz] (ODrive v3 board.h CURRENT_MEAS_HZ: 168 MHz /
+/// (2 * 3500 * 3)); the velocity integrator's decay while saturated is 0.99 per loop at this rate.
+inline constexpr double kOdriveControlLoopHz = 8000.0;
 
 /// Throws ConfigError naming the bad field and the accepted range.
 void validate(const SimulatedOdriveParams& params);
@@ -94,6 +103,8 @@ class SimulatedOdriveAxis final : public SimulatedDrive {
   std::uint32_t active_errors() const noexcept { return active_errors_; }
   std::uint32_t disarm_reason() const noexcept { return disarm_reason_; }
   drivers::odrive::ControlMode control_mode() const noexcept { return control_mode_; }
+  /// The velocity integrator's torque [N m] (the firmware's controller.vel_integrator_torque).
+  double vel_integrator_torque_nm() const noexcept { return integrator_nm_; }
   /// Motor torque the controller asked for in the last sub-step [N m].
   double torque_setpoint_nm() const noexcept { return torque_setpoint_nm_; }
   /// Gains, limits and periods in force (changed by Set_Pos_Gain, Set_Vel_Gains, Set_Limits).
