@@ -22,4 +22,11 @@ if(SERVOLOOP_BUILD_APPS)
   else()
     install(TARGETS servoloopd servoloop-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT apps)
   endif()
+  # The daemon's systemd unit and sysusers file go to <prefix>/share/servoloop/systemd; from a wheel
+  # that prefix is the environment's (sys.prefix), as bin/ is for the executables (docs/deploy.md).
+  if(DEFINED SKBUILD_DATA_DIR)
+    install(DIRECTORY share/systemd DESTINATION ${SKBUILD_DATA_DIR}/${CMAKE_INSTALL_DATADIR}/servoloop COMPONENT apps)
+  else()
+    install(DIRECTORY share/systemd DESTINATION ${CMAKE_INSTALL_DATADIR}/servoloop COMPONENT apps)
+  endif()
 endif()

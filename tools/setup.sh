@@ -13,7 +13,7 @@ DEBIAN_PACKAGES=(
   build-essential cmake ninja-build pkg-config git
   python3 python3-dev python3-venv python3-pip
   libeigen3-dev libgtest-dev libgmock-dev nlohmann-json3-dev libtomlplusplus-dev libtinyxml2-dev
-  can-utils iproute2 kmod user-mode-linux
+  can-utils iproute2 kmod user-mode-linux systemd
 )
 PYTHON_BUILD=("scikit-build-core>=0.8" "pybind11>=2.12")
 PYTHON_TEST=("pytest>=7" "python-can>=4.2" "cantools>=39" "matplotlib>=3.5" "simple-pid>=2" "numpy>=1.22"

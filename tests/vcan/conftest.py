@@ -66,9 +66,10 @@ class Rig:
         """servoloopd on the demo's config with overrides (see write_config)."""
         self.start_daemon_with(self.write_config(**overrides))
 
-    def start_daemon_with(self, config: Path) -> None:
-        """servoloopd on the config file `config`; returns once its socket answers."""
-        self.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)],
+    def start_daemon_with(self, config: Path, env: dict[str, str] | None = None) -> None:
+        """servoloopd on the config file `config` (in environment env, default ours); returns
+        once its socket answers."""
+        self.daemon = subprocess.Popen([tool_path("servoloopd"), "--config", str(config)], env=env,
                                        stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         wait_for_output(self.daemon, "servoloopd: running", 30)
         client.wait_for_socket(self.socket, timeout=30, proc=self.daemon)
