@@ -229,7 +229,8 @@ def test_defaults_are_the_documented_ones(monkeypatch):
                    "idle_timeout_ms": 60000, "max_unread_bytes": 262144, "group": None,
                    "read_only_group": None, "max_requests_per_s": 2000},
         "telemetry": {"csv": None, "ring_capacity": 16384, "decimation": 1},
-        "buses": {"can0": {"interface": "vcan0", "fd": False, "sync": False, "heartbeat_node_id": 127}},
+        "buses": {"can0": {"interface": "vcan0", "fd": False, "sync": False, "heartbeat_node_id": 127,
+                            "bitrate": 1000000, "data_bitrate": 0, "max_load_percent": 90.0}},
         "joints": {"shoulder": {
             "bus": "can0", "protocol": "mit", "node_id": 1, "model": "AK80-6",
             "drive": {"gear_ratio": 1.0, "increments_per_rev": 65536.0, "rated_torque": 1.0, "heartbeat_ms": 100,

@@ -19,6 +19,7 @@ ARM_B = [[0, 0], [0, 0], [24, -12], [-12, 60]]
 TEXT = f"""
 [buses.can0]
 interface = "vcan0"
+max_load_percent = 110  # four MIT joints at 1 kHz take 108 % of 1 Mbit/s at worst: simulation only
 
 [joints.shoulder]
 bus = "can0"

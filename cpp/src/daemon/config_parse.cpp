@@ -12,6 +12,7 @@
 #include "daemon/config_visitors.hpp"
 #include "daemon/controllers.hpp"
 #include "servoloop/core/error.hpp"
+#include "servoloop/daemon/bus_plan.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/core/joint.hpp"
 
@@ -86,10 +87,36 @@ SocketConfig read_socket(Context& ctx, const toml::table* table) {
   return c;
 }
 
+// The bit rates of CiA 301's bit timing table (and 100 kbit/s, common elsewhere), and the CAN FD
+// data rates of CiA 601-1's recommendations.
+constexpr std::uint32_t kBitrates[] = {10000, 20000, 50000, 100000, 125000, 250000, 500000, 800000, 1000000};
+constexpr std::uint32_t kDataBitrates[] = {1000000, 2000000, 4000000, 5000000, 8000000};
+
+template <std::size_t N>
+bool one_of(std::uint32_t value, const std::uint32_t (&set)[N]) {
+  return std::find(std::begin(set), std::end(set), value) != std::end(set);
+}
+
+void check_bitrates(const TableReader& r, const BusConfig& b) {
+  if (const toml::node* n = r.find("bitrate", false); n != nullptr && !one_of(b.bitrate, kBitrates)) {
+    r.reject("bitrate", *n, "not a standard CAN bit rate");
+  }
+  if (const toml::node* n = r.find("data_bitrate", false); n != nullptr && b.data_bitrate != 0) {
+    if (!b.fd) r.reject("data_bitrate", *n, "a data bit rate needs fd = true");
+    else if (!one_of(b.data_bitrate, kDataBitrates)) r.reject("data_bitrate", *n, "not a standard CAN FD data bit rate");
+  }
+}
+
 BusConfig read_bus(std::string name, const TableReader& r) {
   BusConfig b;
   b.name = std::move(name);
   read_described(r, b);
+  check_bitrates(r, b);
+  if (b.max_load_percent > 100.0) {
+    r.warn("max_load_percent", format_number(b.max_load_percent) +
+                                   " plans more traffic than the bus can carry: replies will be late or lost on a "
+                                   "real bus (for simulation only)");
+  }
   if (!b.interface.empty()) {
     // Two Bus objects on one interface would each see every frame and answer twice.
     const auto [it, fresh] = r.ctx().interface_owner.emplace(b.interface, b.name);
@@ -430,6 +457,50 @@ void read_groups(const TableReader& root, Config& config, const std::vector<Join
   }
 }
 
+std::string join_joints(const std::vector<std::string>& names) {
+  std::string out;
+  for (const std::string& n : names) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
+
+// A bus whose planned traffic exceeds its max_load_percent at the loop's rate is refused, with the
+// numbers and what would fit; over 85 % it is said at every start.
+void check_bus_loads(Context& ctx, const Config& config) {
+  constexpr double kWarnPercent = 85.0;
+  for (const BusConfig& b : config.buses) {
+    BusPlan plan;
+    try {
+      plan = plan_bus(config, b);
+    } catch (const ConfigError&) {
+      continue;  // a drive that cannot be made (a model only the caller's ParseOptions knows) says so at start
+    }
+    const double worst = 100.0 * plan.load.load_worst;
+    if (worst <= std::min(kWarnPercent, b.max_load_percent)) continue;
+    const auto at = ctx.bus_at.find(b.name);
+    const Region where = at != ctx.bus_at.end() ? at->second : Region{};
+    const std::string numbers =
+        "the traffic of joint(s) " + join_joints(plan.joints) + " takes " + format_number(std::round(10 * worst) / 10) +
+        " % of the bus's time in the worst case (" + format_number(std::round(1000 * plan.load.load_nominal) / 10) +
+        " % without stuff bits) at " + format_number(config.loop.rate_hz) + " Hz and " + format_number(b.bitrate) +
+        " bit/s";
+    if (worst <= b.max_load_percent) {
+      if (b.max_load_percent <= 100.0) {  // over 85 % (a limit over 100 is warned about on its own)
+        ctx.diag.warning(where, "buses." + b.name, numbers + "; little is left for error frames and retransmissions");
+      }
+      continue;
+    }
+    // The load is a * rate + s: per-cycle frames scale with the rate, per-second ones do not.
+    const can::BusLoad at_1hz = can::bus_load(plan.frames, plan.rates, 1.0);
+    const double per_second_share = plan.load.load_worst - plan.load.cycle_time_worst_s * config.loop.rate_hz;
+    const double fitting_hz = (b.max_load_percent / 100.0 - per_second_share) / at_1hz.cycle_time_worst_s;
+    ctx.diag.error(where, "buses." + b.name,
+                   numbers + ", over max_load_percent = " + format_number(b.max_load_percent) + ". It fits at " +
+                       format_number(std::floor(fitting_hz)) +
+                       " Hz or less, with some joints on another bus, or at a higher bit rate (`servoloopd --check` "
+                       "lists every frame; docs/can.md \"Bus load\")");
+  }
+}
+
 // Settings that switch a safety check off are legal, and said so at every start.
 void read_loop(const TableReader& r, LoopConfig& loop) {
   read_described(r, loop);
@@ -456,6 +527,7 @@ Config read_document(Context& ctx, const toml::table& root_table) {
   std::vector<JointSite> sites;
   read_joints(root, config, sites);
   read_groups(root, config, sites);
+  if (!ctx.diag.has_errors()) check_bus_loads(ctx, config);
   return config;
 }
 

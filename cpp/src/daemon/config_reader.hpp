@@ -42,6 +42,8 @@ class Diagnostics {
   /// Throws one ConfigError with a summary line and every error in file order.
   void throw_if_errors() const;
 
+  bool has_errors() const noexcept { return !errors_.empty(); }
+
   /// The warnings in file order.
   std::vector<std::string> warnings() const { return in_file_order(warnings_); }
 

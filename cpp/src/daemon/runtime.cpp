@@ -16,6 +16,7 @@
 #include "factories.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
+#include "servoloop/daemon/bus_plan.hpp"
 
 namespace servoloop::daemon {
 
@@ -48,17 +49,9 @@ void pin_to_cpu(pthread_attr_t& attr, int cpu) {
 // whose drives consume the daemon's heartbeat gets it three times per shortest drive timeout.
 rt::LoopBusOptions Runtime::bus_options(const BusConfig& b) {
   rt::LoopBusOptions o;
-  std::uint32_t heartbeat_ms = 0;
-  for (const JointConfig& j : config_.joints) {
-    if (j.bus != b.name) continue;
-    o.send_sync = o.send_sync || j.protocol->needs_sync;
-    if (!j.protocol->needs_heartbeat) continue;
-    const std::uint32_t every = std::max<std::uint32_t>(1, j.drive.timeout_ms / 3);
-    heartbeat_ms = heartbeat_ms == 0 ? every : std::min(heartbeat_ms, every);
-  }
-  o.send_sync = o.send_sync || b.sync;
+  o.send_sync = bus_sends_sync(config_, b);
   sync_bus_.push_back(o.send_sync);
-  if (heartbeat_ms > 0) {
+  if (const std::uint32_t heartbeat_ms = bus_heartbeat_ms(config_, b); heartbeat_ms > 0) {
     // Rounded down: the heartbeat comes no later than a third of the timeout.
     o.heartbeat_cycles = std::max<std::uint32_t>(
         1, static_cast<std::uint32_t>(static_cast<double>(heartbeat_ms) * config_.loop.rate_hz / 1000.0));

@@ -410,4 +410,21 @@ double Cia402Drive::position_resolution_rad() const noexcept {
   return 2.0 * std::numbers::pi / params_.scaling.increments_per_rev / params_.scaling.gear_ratio;
 }
 
+// Its RPDOs every cycle, its synchronous TPDOs every n-th SYNC (an event-driven one once per
+// cycle, as fast as its values change), and its heartbeat at heartbeat_ms. The bus's SYNC and
+// the daemon's own heartbeat belong to the bus (the daemon adds them).
+std::vector<can::PlannedFrame> Cia402Drive::planned_frames() const {
+  std::vector<can::PlannedFrame> out;
+  for (const canopen::PdoConfig& p : params_.rpdos) {
+    out.push_back({"RPDO" + std::to_string(p.number), {.len = static_cast<std::uint8_t>(p.mapping.bytes())}, 1.0, 0.0});
+  }
+  for (const canopen::PdoConfig& p : params_.tpdos) {
+    const bool synchronous = p.transmission_type >= 1 && p.transmission_type <= 240;
+    out.push_back({"TPDO" + std::to_string(p.number), {.len = static_cast<std::uint8_t>(p.mapping.bytes())},
+                   synchronous ? 1.0 / p.transmission_type : 1.0, 0.0});
+  }
+  if (params_.heartbeat_ms > 0) out.push_back({"heartbeat", {.len = 1}, 0.0, 1000.0 / params_.heartbeat_ms});
+  return out;
+}
+
 }  // namespace servoloop::drivers

@@ -138,4 +138,12 @@ double MitDrive::position_resolution_rad() const noexcept {
   return (params_.limits.p_max - params_.limits.p_min) / kSteps;
 }
 
+// A command and its reply every cycle; an accepted reply of either length is planned at 8 bytes.
+std::vector<can::PlannedFrame> MitDrive::planned_frames() const {
+  const std::size_t reply = params_.reply_format == mit::MitReplyFormat::kShort6 ? mit::kShortReplyLength
+                                                                                  : mit::kLongReplyLength;
+  return {{"MIT command", {.len = static_cast<std::uint8_t>(mit::kCommandLength)}, 1.0, 0.0},
+          {"MIT reply", {.len = static_cast<std::uint8_t>(reply)}, 1.0, 0.0}};
+}
+
 }  // namespace servoloop::drivers

@@ -228,4 +228,18 @@ double OdriveDrive::position_resolution_rad() const noexcept {
   return 2.0 * std::numbers::pi / kCountsPerTurn / params_.gear_ratio;
 }
 
+// The cycle's input message, the encoder estimates the drive must send once per cycle (see the
+// header), and its heartbeat at the firmware's default heartbeat_msg_rate_ms of 100 ms (ODrive
+// 0.6 can.config; CANSimple).
+std::vector<can::PlannedFrame> OdriveDrive::planned_frames() const {
+  constexpr double kHeartbeatPerSecond = 1000.0 / 100.0;
+  const od::Message input = params_.mode == OdriveCommandMode::kTorque     ? od::Message{od::SetInputTorque{}}
+                            : params_.mode == OdriveCommandMode::kVelocity ? od::Message{od::SetInputVel{}}
+                                                                           : od::Message{od::SetInputPos{}};
+  auto len = [this](const od::Message& m) { return frame_of(m).len; };
+  return {{"ODrive input", {.len = len(input)}, 1.0, 0.0},
+          {"ODrive Get_Encoder_Estimates", {.len = len(od::EncoderEstimates{})}, 1.0, 0.0},
+          {"ODrive Heartbeat", {.len = len(od::Heartbeat{})}, 0.0, kHeartbeatPerSecond}};
+}
+
 }  // namespace servoloop::drivers

@@ -231,7 +231,7 @@ TEST(ConfigValues, DefaultsAreTheDocumentedOnes) {
 TEST(ConfigValues, EveryKeyIsReadAndJointsKeepFileOrder) {
   const fs::path file = kData / "valid_full.toml";
   const Config c = load_config_file(file);
-  EXPECT_EQ(c.loop.rate_hz, 2500.5);
+  EXPECT_EQ(c.loop.rate_hz, 1200.5);
   EXPECT_EQ(c.loop.priority, 42);
   EXPECT_EQ(c.loop.cpu, 3);
   EXPECT_FALSE(c.loop.lock_memory);
@@ -245,7 +245,13 @@ TEST(ConfigValues, EveryKeyIsReadAndJointsKeepFileOrder) {
   ASSERT_EQ(c.buses.size(), 2u);
   EXPECT_EQ(c.buses[0].name, "right");  // file order, not alphabetical
   EXPECT_TRUE(c.buses[0].fd);
+  EXPECT_EQ(c.buses[0].bitrate, 500000u);
+  EXPECT_EQ(c.buses[0].data_bitrate, 2000000u);
+  EXPECT_EQ(c.buses[0].max_load_percent, 75.0);
   EXPECT_EQ(c.buses[1].name, "left");
+  EXPECT_EQ(c.buses[1].bitrate, 1000000u);
+  EXPECT_EQ(c.buses[1].data_bitrate, 0u);
+  EXPECT_EQ(c.buses[1].max_load_percent, 90.0);
   ASSERT_EQ(c.joints.size(), 3u);
   EXPECT_EQ(c.joints[0].name, "zeta");
   EXPECT_EQ(c.joints[1].name, "alpha");
@@ -294,8 +300,16 @@ TEST(ConfigValues, EveryKeyIsReadAndJointsKeepFileOrder) {
 }
 
 TEST(ConfigValues, BoundariesAreInclusiveWhereDocumented) {
-  const Config c = parse_config(minimal_with("[loop]\nrate_hz = 20000\npriority = 0\ncpu = 1023\n"
-                                             "feedback_timeout_ms = 100000\n[telemetry]\nring_capacity = 16"));
+  // A 20 kHz MIT joint needs 5.4 times what a 1 Mbit/s bus carries: allowed, said, for simulation.
+  std::string text = minimal_with("[loop]\nrate_hz = 20000\npriority = 0\ncpu = 1023\n"
+                                  "feedback_timeout_ms = 100000\n[telemetry]\nring_capacity = 16");
+  text.replace(text.find("interface = \"vcan0\"\n"), 19, "interface = \"vcan0\"\nmax_load_percent = 1000\n");
+  const Config c = parse_config(text);
+  EXPECT_EQ(c.buses[0].max_load_percent, 1000.0);
+  ASSERT_EQ(c.warnings.size(), 1u);
+  EXPECT_NE(c.warnings[0].find("buses.can0.max_load_percent: 1000 plans more traffic than the bus can carry"),
+            std::string::npos)
+      << c.warnings[0];
   EXPECT_EQ(c.loop.rate_hz, 20000.0);
   EXPECT_EQ(c.loop.priority, 0);
   EXPECT_EQ(c.loop.cpu, 1023);
@@ -465,7 +479,8 @@ TEST(ConfigErrors, NoJointsIsAnError) {
 }
 
 TEST(ConfigErrors, AtMostSixteenJoints) {
-  std::string text = "[buses.can0]\ninterface = \"vcan0\"\n";
+  // At 200 Hz, sixteen MIT joints take 86 % of one 1 Mbit/s bus.
+  std::string text = "[loop]\nrate_hz = 200\n[buses.can0]\ninterface = \"vcan0\"\n";
   auto add_joint = [&text](int i) {
     text += "[joints.j" + std::to_string(i) + "]\nbus = \"can0\"\nprotocol = \"mit\"\nnode_id = " +
             std::to_string(i) + "\nmodel = \"AK80-6\"\ntorque_limit = 1.0\n[joints.j" + std::to_string(i) +
@@ -626,7 +641,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
   };
   // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, dynamics,
   // fault, trajectory
-  ASSERT_EQ(keys.size(), 6u + 11u + 8u + 3u + 4u + 13u + 9u + 15u + 5u + 2u + 7u + 6u + 10u + 3u);
+  ASSERT_EQ(keys.size(), 6u + 11u + 8u + 3u + 7u + 13u + 9u + 15u + 5u + 2u + 7u + 6u + 10u + 3u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

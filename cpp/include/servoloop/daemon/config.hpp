@@ -129,7 +129,8 @@ template <class V, class P>
   requires described_as<P, TelemetryConfig>
 constexpr void describe(V&& v, P& p) {
   v(Param{"csv", string_of(detail::path_text, "a file path"),
-          "CSV file of telemetry records; relative to the config file's directory", false, "none (no CSV)"},
+          "CSV file of telemetry records, new on every run (a file already there is renamed aside with its time, "
+          "never truncated); relative to the config file's directory", false, "none (no CSV)"},
     p.csv);
   v(Param{"ring_capacity", integer_in(16, 1048576),
           "records buffered between the loop and the writer (rounded up to a power of two)"},
@@ -144,6 +145,9 @@ struct BusConfig {
   bool fd = false;        ///< CAN FD frames enabled
   bool sync = false;      ///< send a CANopen SYNC after each cycle's commands (forced on where a protocol needs it)
   std::uint8_t heartbeat_node_id = 127;  ///< node id of the daemon's CANopen heartbeat on this bus
+  std::uint32_t bitrate = 1000000;       ///< nominal (arbitration) bit rate [bit/s]
+  std::uint32_t data_bitrate = 0;        ///< CAN FD data phase bit rate [bit/s]; 0 = bitrate
+  double max_load_percent = 90.0;        ///< worst-case bus load a config may plan [%]
 };
 
 template <class V, class P>
@@ -162,6 +166,19 @@ constexpr void describe(V&& v, P& p) {
           "node id of the daemon's own CANopen heartbeat (0x700 + id) on a bus with cia402 joints, which their "
           "consumer heartbeat time (1016h) watches; no drive on the bus may use it"},
     p.heartbeat_node_id);
+  v(Param{"bitrate", integer_in(10000, 1000000, "one of 10000, 20000, 50000, 100000, 125000, 250000, 500000, 800000, 1000000"),
+          "nominal bit rate of the bus, as the interface is set up (ip link ... bitrate); the bus-load planner's "
+          "basis [bit/s]"},
+    p.bitrate);
+  v(Param{"data_bitrate", integer_in(0, 8000000, "0, or one of 1000000, 2000000, 4000000, 5000000, 8000000"),
+          "CAN FD data phase bit rate (ip link ... dbitrate; fd = true only); 0: the nominal bit rate [bit/s]", false,
+          "0 (= bitrate)"},
+    p.data_bitrate);
+  v(Param{"max_load_percent", number_in(1, 1000, "[%]"),
+          "the most of the bus's time a config may plan for its traffic, worst case (every frame with the most "
+          "stuff bits); over it the config is refused with the numbers (docs/can.md \"Bus load\"). Over 100: a "
+          "bus that cannot carry its traffic, for simulation only (warned at every start)"},
+    p.max_load_percent);
 }
 
 /// A state-feedback controller (type "state_feedback", "lqr" or "place") of N joints on the

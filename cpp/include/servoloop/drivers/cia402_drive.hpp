@@ -132,6 +132,7 @@ class Cia402Drive final : public Drive {
   const Cia402DriveParams& params() const noexcept { return params_; }
   /// One position increment (608Fh) on the joint side.
   double position_resolution_rad() const noexcept override;
+  std::vector<can::PlannedFrame> planned_frames() const override;
   const Cia402DriveCounters& counters() const noexcept { return counters_; }
 
  private:

@@ -7,7 +7,9 @@
 #include <cstdint>
 #include <span>
 #include <string_view>
+#include <vector>
 
+#include "servoloop/can/bus_load.hpp"
 #include "servoloop/can/frame.hpp"
 #include "servoloop/core/joint.hpp"
 
@@ -97,6 +99,10 @@ class Drive {
 
   /// Largest number of frames any encode_* call writes (sizes the loop's send batch).
   virtual std::size_t max_frames_per_call() const noexcept { return 1; }
+
+  /// Every frame the running drive and its host exchange, each with how often (the bus-load
+  /// planner's input, can/bus_load.hpp; set-up time).
+  virtual std::vector<can::PlannedFrame> planned_frames() const = 0;
 };
 
 }  // namespace servoloop::drivers

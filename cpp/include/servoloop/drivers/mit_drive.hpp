@@ -64,6 +64,7 @@ class MitDrive final : public Drive {
   const MitDriveParams& params() const noexcept { return params_; }
   /// One step of the 16-bit position field over the model's range.
   double position_resolution_rad() const noexcept override;
+  std::vector<can::PlannedFrame> planned_frames() const override;
   const MitDriveCounters& counters() const noexcept { return counters_; }
   /// Last decoded reply as the codec saw it (motor id, raw temperature, error code).
   const mit::MitReply& last_reply() const noexcept { return last_reply_; }

@@ -99,6 +99,7 @@ class OdriveDrive final : public Drive {
   /// Positions arrive as float32 turns from an encoder CANSimple does not describe: 14 bits per
   /// motor turn is assumed (ODrive's common AS5047 / onboard encoders).
   double position_resolution_rad() const noexcept override;
+  std::vector<can::PlannedFrame> planned_frames() const override;
   const OdriveDriveCounters& counters() const noexcept { return counters_; }
   /// Last heartbeat as decoded (axis error mask, axis state, procedure result, trajectory done).
   const odrive::Heartbeat& last_heartbeat() const noexcept { return heartbeat_; }
