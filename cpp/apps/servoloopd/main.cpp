@@ -10,16 +10,19 @@
 #include <cstdlib>
 #include <cstring>
 #include <iostream>
+#include <sstream>
 #include <string>
 #include <thread>
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/parse_number.hpp"
 #include "servoloop/core/time.hpp"
+#include "servoloop/daemon/bus_plan.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/daemon/control_server.hpp"
 #include "servoloop/daemon/instance_lock.hpp"
 #include "servoloop/daemon/runtime.hpp"
+#include "servoloop/daemon/sd_notify.hpp"
 #include "servoloop/daemon/telemetry_writer.hpp"
 
 namespace {
@@ -94,10 +97,15 @@ int main(int argc, char** argv) {
   for (const std::string& w : config.warnings) std::cerr << "servoloopd: warning: " << w << "\n";
   if (args.check) {
     std::cout << "servoloopd: " << args.config << " is valid (" << config.joints.size() << " joints)\n";
+    std::vector<daemon::BusPlan> plans;
+    for (const daemon::BusConfig& b : config.buses) plans.push_back(daemon::plan_bus(config, b));
+    std::cout << daemon::bus_plan_table(plans, config.loop.rate_hz);
     return 0;
   }
   if (!args.socket.empty()) config.socket.path = args.socket;
   if (!args.csv.empty()) config.telemetry.csv = args.csv;
+  // Under systemd (Type=notify, share/systemd/servoloopd.service); without NOTIFY_SOCKET a no-op.
+  daemon::SdNotify notify;
 
   // The control thread reads `stop` every cycle (Runtime::start), so a signal reaches the drives
   // without the socket thread's poll or its clients on the path.
@@ -117,35 +125,56 @@ int main(int argc, char** argv) {
     daemon::Runtime runtime(config);
     std::vector<std::string> names;
     for (const auto& j : config.joints) names.push_back(j.name);
+    // After the instance lock: a second daemon on this config must not rename the first's CSV.
     daemon::TelemetryWriter telemetry(config.telemetry.csv, names);
     runtime.enable(std::chrono::milliseconds(args.enable_timeout_ms));
     for (const std::string& line : runtime.drive_checks()) std::cout << "servoloopd: " << line << "\n";
     // A fatal signal or std::terminate from here on sends these frames before the process dies.
     const daemon::CrashGuard crash_guard(runtime.emergency_frames());
     daemon::ControlServer server(runtime, daemon::server_params(config.socket));
+    server.report_telemetry(&telemetry);
+    rt::LoopState last_state = rt::LoopState::kStarting;
     server.on_tick([&] {
+      // The state before the drain: the loop pushes a cycle's record before its status, so the
+      // rows up to the fault are in the ring by then and reach the disk with the sync.
+      const rt::LoopState state = runtime.loop().status().load().last.state;
       telemetry.drain(runtime.loop().telemetry());
+      if (state == rt::LoopState::kFault && last_state != rt::LoopState::kFault) telemetry.sync();
+      last_state = state;
       runtime.service_buses(servoloop::monotonic_ns());
       if (runtime.check_liveness(servoloop::monotonic_ns())) {
         // The control thread stopped cycling: the drives have just been sent their disable
         // frames from this thread. Joining a thread that may never come back would hang.
         telemetry.drain(runtime.loop().telemetry());
-        telemetry.flush();
+        telemetry.sync();
         std::cerr << "servoloopd: the control thread has not cycled for " << config.loop.stall_ms
                   << " ms: drives disabled from the socket thread; exiting" << std::endl;
+        notify.status("stalled: the control thread has not cycled for " + std::to_string(config.loop.stall_ms) +
+                      " ms; drives disabled from the socket thread; exiting 4");
         std::_Exit(4);
       }
+      // Reached only while the control thread cycles (check_liveness latches a stall): systemd's
+      // watchdog then stands for the control thread's liveness, not just this thread's.
+      notify.watchdog(servoloop::monotonic_ns());
     });
     runtime.start(&stop);
-    std::cout << "servoloopd: running " << config.joints.size() << " joint(s) at " << config.loop.rate_hz
-              << " Hz; socket " << config.socket.path.string() << std::endl;
+    std::ostringstream running;
+    running << "running " << config.joints.size() << " joint(s) at " << config.loop.rate_hz << " Hz; socket "
+            << config.socket.path.string();
+    std::cout << "servoloopd: " << running.str() << std::endl;
     for (const auto& note : runtime.realtime().notes) std::cout << "servoloopd: note: " << note << std::endl;
+    // The drives are enabled and the control thread runs: only now is the unit started.
+    notify.ready(running.str());
     server.serve(stop);
+    notify.stopping();
     runtime.stop();
     telemetry.drain(runtime.loop().telemetry());
-    telemetry.flush();
+    telemetry.sync();
     const std::string status = server.handle_request(R"({"cmd":"status"})");
-    std::cout << "servoloopd: stopped; drives disabled; telemetry records " << telemetry.records() << "\n"
+    const daemon::TelemetryFileCounters& tc = telemetry.counters();
+    std::cout << "servoloopd: stopped; drives disabled; telemetry records " << tc.records << ", rows written "
+              << tc.rows_written << ", rows lost " << tc.rows_lost << ", write errors " << tc.write_errors
+              << (tc.last_error.empty() ? "" : " (last: " + tc.last_error + ")") << "\n"
               << status << std::endl;
   } catch (const Error& e) {
     std::cerr << "servoloopd: " << e.what() << std::endl;

@@ -24,6 +24,7 @@
 #include "servoloop/core/time.hpp"
 #include "servoloop/daemon/instance_lock.hpp"
 #include "servoloop/daemon/runtime.hpp"
+#include "servoloop/daemon/telemetry_writer.hpp"
 #include "servoloop/rt/supervisor.hpp"
 
 namespace servoloop::daemon {
@@ -41,7 +42,24 @@ json duration_json(const rt::DurationSummary& d) {
           {"p999_us", us(d.p999_ns)}};
 }
 
+// A reply as one line. Text that is not UTF-8 (a message quoting a request cut mid-character)
+// is replaced, never thrown at the serving thread.
+std::string line_of(const json& reply) { return reply.dump(-1, ' ', false, json::error_handler_t::replace); }
+
 json error_reply(const std::string& message) { return {{"ok", false}, {"error", message}}; }
+
+// The CSV writer's counters (status "telemetry"); null without a writer, each path or error
+// null when there is none.
+json telemetry_json(const TelemetryWriter* writer) {
+  if (writer == nullptr) return nullptr;
+  const TelemetryFileCounters& c = writer->counters();
+  auto or_null = [](const std::string& s) { return s.empty() ? json(nullptr) : json(s); };
+  return {{"path", or_null(c.path.string())}, {"rotated_to", or_null(c.rotated_to.string())},
+          {"records", c.records},            {"rows_written", c.rows_written},
+          {"rows_lost", c.rows_lost},        {"bytes_written", c.bytes_written},
+          {"write_errors", c.write_errors},  {"last_error", or_null(c.last_error)},
+          {"fsyncs", c.fsyncs}};
+}
 
 constexpr const char* kPowerNames[] = {"unknown", "enabled", "disabled", "fault"};
 
@@ -86,7 +104,7 @@ std::string not_ready(const rt::LoopStatus& s, const Config& cfg) {
   return out.empty() ? "no drive reported a reason" : out;
 }
 
-int open_listener(const std::filesystem::path& path, unsigned mode) {
+int open_listener(const std::filesystem::path& path, unsigned mode, const std::optional<NamedGroup>& group) {
   sockaddr_un addr{};
   addr.sun_family = AF_UNIX;
   const std::string p = path.string();
@@ -94,7 +112,7 @@ int open_listener(const std::filesystem::path& path, unsigned mode) {
     throw Error("socket path too long (max " + std::to_string(sizeof(addr.sun_path) - 1) + " bytes): " + p);
   }
   std::memcpy(addr.sun_path, p.c_str(), p.size() + 1);
-  make_socket_directory(path.parent_path());
+  make_socket_directory(path.parent_path(), group ? static_cast<int>(group->gid) : -1);
   // A stale socket from a crashed run would make bind fail. servoloopd holds the InstanceLock of
   // this path, so no live daemon serves it; anything but a socket (a file, a symlink) is left.
   struct stat st {};
@@ -112,6 +130,15 @@ int open_listener(const std::filesystem::path& path, unsigned mode) {
     ::close(fd);
     throw Error("cannot listen on '" + p + "': " + std::strerror(e));
   }
+  // The file is created with the daemon's group; with socket.group it is handed to that group
+  // (the mode is already narrow, so the moment before is no wider).
+  if (group && ::lchown(p.c_str(), static_cast<uid_t>(-1), group->gid) != 0) {
+    const int e = errno;
+    ::close(fd);
+    ::unlink(p.c_str());
+    throw Error("cannot give the socket '" + p + "' to socket.group '" + group->name + "': " + std::strerror(e) +
+                " (the daemon must run as root or as a member of that group)");
+  }
   ::chmod(p.c_str(), static_cast<mode_t>(mode));
   return fd;
 }
@@ -119,16 +146,22 @@ int open_listener(const std::filesystem::path& path, unsigned mode) {
 }  // namespace
 
 ServerParams server_params(const SocketConfig& socket) {
-  ServerParams p{socket.path, socket.mode};
+  ServerParams p;
+  p.socket_path = socket.path;
+  p.socket_mode = socket.mode;
   p.max_clients = socket.max_clients;
   p.max_unread_bytes = socket.max_unread_bytes;
   p.idle_timeout_ms = socket.idle_timeout_ms;
+  p.group = socket.group;
+  p.read_only_group = socket.read_only_group;
+  p.max_requests_per_s = socket.max_requests_per_s;
   return p;
 }
 
 ControlServer::ControlServer(Runtime& runtime, ServerParams params)
-    : runtime_(runtime), params_(std::move(params)) {
-  listen_fd_ = open_listener(params_.socket_path, params_.socket_mode);
+    : runtime_(runtime), params_(std::move(params)),
+      policy_(AccessPolicy::from_names(params_.group, params_.read_only_group)) {
+  listen_fd_ = open_listener(params_.socket_path, params_.socket_mode, policy_.operators);
 }
 
 ControlServer::~ControlServer() {
@@ -275,50 +308,56 @@ double number_or(const json& req, const char* key, double fallback, std::string&
 
 }  // namespace
 
-std::string ControlServer::handle_request(std::string_view line) {
+std::string ControlServer::handle(std::string_view line, const Client* from) {
   std::string refusal;
   const std::optional<json> parsed = parse_request(line, refusal);
-  if (!parsed) return error_reply(refusal).dump();
+  if (!parsed) return line_of(error_reply(refusal));
   const json& req = *parsed;
   const auto cmd_it = req.find("cmd");
-  if (cmd_it == req.end()) return error_reply("missing \"cmd\" " + accepted_commands()).dump();
+  if (cmd_it == req.end()) return line_of(error_reply("missing \"cmd\" " + accepted_commands()));
   if (!cmd_it->is_string()) {
-    return error_reply("\"cmd\" must be a string, got " + found(*cmd_it) + " " + accepted_commands()).dump();
+    return line_of(error_reply("\"cmd\" must be a string, got " + found(*cmd_it) + " " + accepted_commands()));
   }
   const std::string cmd = cmd_it->get<std::string>();
   if (std::find(std::begin(kCommands), std::end(kCommands), cmd) == std::end(kCommands)) {
     const std::string_view guess = detail::closest_match(cmd, kCommands);
-    return error_reply("unknown cmd '" + cmd + "'" +
+    return line_of(error_reply("unknown cmd '" + cmd + "'" +
                        (guess.empty() ? std::string(" ") : ": did you mean " + detail::quote(guess) + "? ") +
-                       accepted_commands())
-        .dump();
+                       accepted_commands()));
   }
-  if (const std::string why = unknown_key(req, cmd); !why.empty()) return error_reply(why).dump();
+  if (const std::string why = unknown_key(req, cmd); !why.empty()) return line_of(error_reply(why));
+  if (from != nullptr && from->access != Access::kOperator && cmd != "status") {
+    ++counters_.refused_requests;
+    return line_of(error_reply(read_only_text(from->peer, policy_, cmd)));
+  }
   if (cmd == "status") {
     json st = status_json(runtime_);
     st["server"] = {{"clients", counters_.clients},           {"max_clients", params_.max_clients},
                     {"accepted", counters_.accepted},         {"evicted", counters_.evicted},
                     {"dropped_idle", counters_.dropped_idle}, {"dropped_unread", counters_.dropped_unread},
-                    {"dropped_oversize", counters_.dropped_oversize}};
-    return st.dump();
+                    {"dropped_oversize", counters_.dropped_oversize}, {"refused", counters_.refused},
+                    {"refused_requests", counters_.refused_requests}, {"rate_limited", counters_.rate_limited},
+                    {"max_requests_per_s", params_.max_requests_per_s}};
+    st["telemetry"] = telemetry_json(telemetry_);
+    return line_of(st);
   }
   if (cmd == "set") {
     const auto joint = req.find("joint");
-    if (joint == req.end()) return error_reply("'set' needs \"joint\": NAME").dump();
-    if (!joint->is_string()) return error_reply("'joint' must be a string, got " + found(*joint)).dump();
-    if (!req.contains("position")) return error_reply("'set' needs \"position\": RAD").dump();
+    if (joint == req.end()) return line_of(error_reply("'set' needs \"joint\": NAME"));
+    if (!joint->is_string()) return line_of(error_reply("'joint' must be a string, got " + found(*joint)));
+    if (!req.contains("position")) return line_of(error_reply("'set' needs \"position\": RAD"));
     std::string err;
     const double p = number_or(req, "position", 0.0, err);
     const double v = number_or(req, "velocity", 0.0, err);
     const double t = number_or(req, "torque_ff", 0.0, err);
     if (err.empty()) err = runtime_.set_setpoint(joint->get<std::string>(), p, v, t);
-    return err.empty() ? json{{"ok", true}}.dump() : error_reply(err).dump();
+    return err.empty() ? line_of(json{{"ok", true}}) : line_of(error_reply(err));
   }
   if (cmd == "reset") return reset();
   // stop
   runtime_.request_stop();  // the control thread runs the stop sequence from its next cycle
   stop_requested_.store(true);
-  return json{{"ok", true}}.dump();
+  return line_of(json{{"ok", true}});
 }
 
 // The reset runs in the control thread (ControlLoop recovery); this thread waits for its outcome,
@@ -328,7 +367,7 @@ std::string ControlServer::reset() {
   const rt::LoopStatus before = loop.status().load();
   const Config& cfg = runtime_.config();
   if (before.last.state != rt::LoopState::kFault && before.last.state != rt::LoopState::kRecovering) {
-    return json{{"ok", true}, {"note", "no fault latched; nothing to reset"}}.dump();
+    return line_of(json{{"ok", true}, {"note", "no fault latched; nothing to reset"}});
   }
   runtime_.loop().request_reset();
   const double period_s = 1.0 / cfg.loop.rate_hz;
@@ -339,18 +378,15 @@ std::string ControlServer::reset() {
     wait_round_ ? wait_round_() : default_wait_round();
     const rt::LoopStatus s = loop.status().load();
     if (s.recoveries > before.recoveries) {
-      return json{{"ok", true}, {"cleared", fault_json(before.fault, cfg)}, {"state", kStateNames[static_cast<int>(s.last.state)]}}
-          .dump();
+      return line_of(json{{"ok", true}, {"cleared", fault_json(before.fault, cfg)}, {"state", kStateNames[static_cast<int>(s.last.state)]}});
     }
     if (s.recovery_failures > before.recovery_failures) {
-      return error_reply("reset failed: " + not_ready(s, cfg) + "; the fault stays (" +
-                         std::string(rt::to_string(s.fault.reason)) + ") and the drives are disabled")
-          .dump();
+      return line_of(error_reply("reset failed: " + not_ready(s, cfg) + "; the fault stays (" +
+                         std::string(rt::to_string(s.fault.reason)) + ") and the drives are disabled"));
     }
     if (s.last.cycle > before.last.cycle + budget_cycles || monotonic_ns() > wall_deadline || runtime_.stalled()) {
-      return error_reply("reset: no outcome from the control thread (state " +
-                         std::string(kStateNames[static_cast<int>(s.last.state)]) + ")")
-          .dump();
+      return line_of(error_reply("reset: no outcome from the control thread (state " +
+                         std::string(kStateNames[static_cast<int>(s.last.state)]) + ")"));
     }
   }
 }
@@ -370,15 +406,36 @@ std::int64_t ms_to_ns(std::int64_t ms) { return ms * 1'000'000; }
 
 // A last line for a client the server closes; best effort, it may not read it.
 void say_goodbye(int fd, const std::string& why) {
-  const std::string msg = error_reply(why).dump() + "\n";
+  const std::string msg = line_of(error_reply(why)) + "\n";
   [[maybe_unused]] auto w = ::send(fd, msg.data(), msg.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
 }
+
+// Requests one client may send at once after a quiet spell: a tenth of a second's worth.
+double burst(double per_s) { return std::max(1.0, 0.1 * per_s); }
 
 }  // namespace
 
 void ControlServer::accept_client(std::vector<Client>& clients, std::int64_t now) {
   const int cfd = accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
   if (cfd < 0) return;
+  // Who is at the other end decides, whatever the socket file's mode let through; a refused
+  // client takes no place in the table (and makes no one else leave).
+  PeerCredentials peer;
+  Access access = Access::kRefused;
+  std::string refusal;
+  try {
+    peer = peer_credentials(cfd);
+    access = access_of(peer, policy_);
+    if (access == Access::kRefused) refusal = refusal_text(peer, policy_);
+  } catch (const Error& e) {
+    refusal = std::string("permission denied: ") + e.what();
+  }
+  if (access == Access::kRefused) {
+    say_goodbye(cfd, refusal);
+    ::close(cfd);
+    ++counters_.refused;
+    return;
+  }
   if (clients.size() >= params_.max_clients) {
     // The table is full: the client quiet for longest makes room, so an operator can always reach
     // status and stop however many connections sit open.
@@ -390,7 +447,7 @@ void ControlServer::accept_client(std::vector<Client>& clients, std::int64_t now
     clients.erase(quiet);
     ++counters_.evicted;
   }
-  clients.push_back({cfd, {}, {}, now});
+  clients.push_back({cfd, std::move(peer), access, {}, {}, now, {burst(params_.max_requests_per_s), now}});
   ++counters_.accepted;
 }
 
@@ -409,7 +466,8 @@ bool ControlServer::serve_client(Client& c, short revents, std::int64_t now) {
   }
   std::size_t pos;
   for (int k = 0; k < kRequestsPerRound && (pos = c.in.find('\n')) != std::string::npos; ++k) {
-    c.out += handle_request(std::string_view(c.in).substr(0, pos)) + "\n";
+    if (!take_request_budget(c.budget, now)) break;  // the rest waits, and the client's writes block
+    c.out += handle(std::string_view(c.in).substr(0, pos), &c) + "\n";
     c.in.erase(0, pos + 1);
     c.last_request_ns = now;
   }
@@ -438,18 +496,48 @@ bool ControlServer::serve_client(Client& c, short revents, std::int64_t now) {
   return true;
 }
 
+// One request's worth of the client's budget, if it has it; counts the times a client is held.
+bool ControlServer::take_request_budget(RequestBudget& b, std::int64_t now) {
+  const double per_s = params_.max_requests_per_s;
+  b.tokens = std::min(burst(per_s), b.tokens + 1e-9 * static_cast<double>(now - b.refilled_ns) * per_s);
+  b.refilled_ns = now;
+  if (b.tokens >= 1.0) {
+    b.tokens -= 1.0;
+    b.held = false;
+    return true;
+  }
+  if (!b.held) ++counters_.rate_limited;
+  b.held = true;
+  return false;
+}
+
+// No wait while a client has whole requests it may send now; until the first held client's next
+// request when the others have none; else a round of 20 ms (the telemetry and liveness tick).
+int ControlServer::poll_timeout_ms(const std::vector<Client>& clients) const {
+  constexpr int kRoundMs = 20;
+  int wait = kRoundMs;
+  for (const Client& c : clients) {
+    if (c.in.find('\n') == std::string::npos) continue;
+    if (!c.budget.held) return 0;
+    const double ms = 1e3 * (1.0 - c.budget.tokens) / params_.max_requests_per_s;
+    wait = std::min(wait, std::max(1, static_cast<int>(std::ceil(ms))));
+  }
+  return wait;
+}
+
 void ControlServer::serve(const std::atomic<bool>& stop) {
   std::vector<Client> clients;
   std::vector<pollfd> fds;
   while (!stop.load() && !stop_requested_.load()) {
     fds.clear();
     fds.push_back({listen_fd_, POLLIN, 0});
-    bool backlog = false;  // whole request lines still waiting: poll without sleeping
     for (const auto& c : clients) {
-      fds.push_back({c.fd, static_cast<short>(POLLIN | (c.out.empty() ? 0 : POLLOUT)), 0});
-      backlog = backlog || c.in.find('\n') != std::string::npos;
+      // A client with whole requests still waiting is not read from (nor woken for) until they
+      // are answered: that is what makes its writes block when it sends too fast.
+      const bool backlog = c.in.find('\n') != std::string::npos;
+      fds.push_back({c.fd, static_cast<short>((backlog ? 0 : POLLIN) | (c.out.empty() ? 0 : POLLOUT)), 0});
     }
-    if (poll(fds.data(), fds.size(), backlog ? 0 : 20) < 0 && errno != EINTR) break;
+    if (poll(fds.data(), fds.size(), poll_timeout_ms(clients)) < 0 && errno != EINTR) break;
     const std::int64_t now = monotonic_ns();
     // Clients first, then the listener: every pollfd then still matches its client.
     for (std::size_t i = 0; i < clients.size(); ++i) {

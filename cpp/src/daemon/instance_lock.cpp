@@ -13,6 +13,7 @@
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
+#include "servoloop/daemon/peer_access.hpp"
 
 namespace servoloop::daemon {
 
@@ -30,8 +31,8 @@ std::optional<long> pid_in(int fd) {
   return pid > 0 ? std::optional<long>(pid) : std::nullopt;
 }
 
-int lock_socket_path(const std::filesystem::path& socket_path) {
-  make_socket_directory(socket_path.parent_path());
+int lock_socket_path(const std::filesystem::path& socket_path, int group) {
+  make_socket_directory(socket_path.parent_path(), group);
   const std::filesystem::path lock = InstanceLock::lock_path(socket_path);
   const int fd = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC | O_NOFOLLOW, 0600);
   if (fd < 0) throw Error("cannot open the lock file '" + lock.string() + "': " + errno_text(errno));
@@ -92,11 +93,16 @@ int lock_interface(const std::string& interface) {
 
 }  // namespace
 
-void make_socket_directory(const std::filesystem::path& dir) {
+void make_socket_directory(const std::filesystem::path& dir, int group) {
   if (dir.empty() || std::filesystem::exists(dir)) return;
-  make_socket_directory(dir.parent_path());
-  if (::mkdir(dir.c_str(), 0750) != 0 && errno != EEXIST) {
+  make_socket_directory(dir.parent_path(), group);
+  if (::mkdir(dir.c_str(), 0750) != 0) {
+    if (errno == EEXIST) return;
     throw Error("cannot create the socket directory '" + dir.string() + "': " + errno_text(errno));
+  }
+  // socket.group's members must pass through it to reach the socket.
+  if (group >= 0 && ::lchown(dir.c_str(), static_cast<uid_t>(-1), static_cast<gid_t>(group)) != 0) {
+    throw Error("cannot give the socket directory '" + dir.string() + "' to socket.group: " + errno_text(errno));
   }
 }
 
@@ -108,7 +114,11 @@ std::filesystem::path InstanceLock::lock_path(const std::filesystem::path& socke
 
 InstanceLock::InstanceLock(const Config& config) {
   try {
-    fds_.push_back(lock_socket_path(config.socket.path));
+    // An unknown socket.group stops the start here, before any bus is opened.
+    const int group = config.socket.group.empty()
+                          ? -1
+                          : static_cast<int>(find_group(config.socket.group, "socket.group").gid);
+    fds_.push_back(lock_socket_path(config.socket.path, group));
     for (const BusConfig& b : config.buses) fds_.push_back(lock_interface(b.interface));
   } catch (...) {
     for (int fd : fds_) ::close(fd);

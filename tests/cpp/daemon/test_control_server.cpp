@@ -23,67 +23,23 @@
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/control_server.hpp"
 #include "servoloop/daemon/telemetry_writer.hpp"
+#include "served_daemon.hpp"
 #include "sim_rig.hpp"
 
 namespace {
 
 using namespace servoloop;
 using nlohmann::json;
+using test::config_text;
+using test::connect_client;
+using test::kSpecs;
 using test::LockstepDaemon;
+using test::read_line;
+using test::request;
+using test::ServedDaemon;
+using test::unique_socket_path;
 namespace wire = test::wire;
 namespace fs = std::filesystem;
-
-// shoulder and elbow (MIT nodes 1 and 2) on can0, cia5 (CiA 402 node 5) on can1.
-std::string config_text() {
-  std::string t = R"(
-[loop]
-rate_hz = 1000
-priority = 0
-lock_memory = false
-feedback_timeout_ms = 20
-[telemetry]
-decimation = 2
-[buses.can0]
-interface = "vcan0"
-[buses.can1]
-interface = "vcan1"
-)";
-  for (const auto& [name, bus, protocol, node] :
-       {std::tuple{"shoulder", "can0", "mit", 1}, std::tuple{"elbow", "can0", "mit", 2}, std::tuple{"cia5", "can1", "cia402", 5}}) {
-    t += std::string("[joints.") + name + "]\nbus = \"" + bus + "\"\nprotocol = \"" + protocol + "\"\nnode_id = " +
-         std::to_string(node) + "\n" + (std::string(protocol) == "mit" ? "model = \"AK80-6\"\n" : "") +
-         "position_limits = [-3.0, 3.0]\nvelocity_limit = 20.0\ntorque_limit = 3.0\n[joints." + name +
-         ".controller]\ntype = \"pid\"\nkp = 25.0\nkd = 1.2\n";
-    // The simulated MIT drives' own command timeout (their default), stated: it cannot be read.
-    if (std::string(protocol) == "mit") t += std::string("[joints.") + name + ".drive]\ntimeout_ms = 100\n";
-  }
-  return t;
-}
-
-const std::vector<std::string> kSpecs = {
-    "protocol=mit,bus=vcan0,id=1,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05,position=0.1",
-    "protocol=mit,bus=vcan0,id=2,model=AK80-6,load_inertia=0.01,viscous=0.05,coulomb=0.05,position=-0.2",
-    "protocol=cia402,bus=vcan1,id=5,load_inertia=0.01,viscous=0.05,coulomb=0.05,position=0.3",
-};
-
-fs::path unique_socket_path() {
-  static std::atomic<int> n{0};
-  return fs::temp_directory_path() / ("servoloop-test-" + std::to_string(::getpid()) + "-" + std::to_string(n++) + ".sock");
-}
-
-// A daemon with its control server, enabled and run for a few cycles.
-struct ServedDaemon {
-  LockstepDaemon d{config_text(), kSpecs};
-  daemon::ControlServer server{d.runtime, {unique_socket_path()}};
-
-  explicit ServedDaemon(bool enable = true) {
-    if (!enable) return;
-    d.runtime.enable(std::chrono::milliseconds(5000));
-    d.tick(100);
-  }
-  json ask(const std::string& line) { return json::parse(server.handle_request(line)); }
-  json status() { return ask(R"({"cmd":"status"})"); }
-};
 
 void expect_error(const json& reply, const std::string& message) {
   EXPECT_EQ(reply.at("ok"), false) << reply.dump();
@@ -106,6 +62,7 @@ TEST(ControlServer, StatusBeforeTheFirstCycleIsStartingWithEveryJointNamed) {
   EXPECT_EQ(st.at("state"), "starting");
   EXPECT_EQ(st.at("cycle"), 0);
   EXPECT_EQ(st.at("fault"), nullptr);
+  EXPECT_EQ(st.at("telemetry"), nullptr) << "no writer reported";
   ASSERT_EQ(st.at("joints").size(), 3u);
   EXPECT_EQ(st["joints"][0]["name"], "shoulder");
   EXPECT_EQ(st["joints"][1]["name"], "elbow");
@@ -363,34 +320,6 @@ TEST(ControlServer, DuplicateAndUnknownKeysAreRefusedByNameAndChangeNothing) {
 
 // --- the socket and telemetry ---------------------------------------------------------------
 
-// Reads one '\n'-terminated line (without it), waiting at most the socket's receive timeout.
-std::string read_line(int fd, std::string& buffer) {
-  char chunk[4096];
-  std::size_t pos;
-  while ((pos = buffer.find('\n')) == std::string::npos) {
-    const ssize_t n = ::read(fd, chunk, sizeof(chunk));
-    if (n <= 0) return "<read failed: " + std::string(n == 0 ? "closed" : std::strerror(errno)) + ">";
-    buffer.append(chunk, static_cast<std::size_t>(n));
-  }
-  std::string line = buffer.substr(0, pos);
-  buffer.erase(0, pos + 1);
-  return line;
-}
-
-// A client of the socket at path, with a 10 s receive timeout.
-int connect_client(const fs::path& path) {
-  const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-  timeval tv{10, 0};
-  ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
-  sockaddr_un addr{};
-  addr.sun_family = AF_UNIX;
-  std::strncpy(addr.sun_path, path.c_str(), sizeof(addr.sun_path) - 1);
-  if (::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)) != 0) {
-    ADD_FAILURE() << "connect: " << std::strerror(errno);
-  }
-  return fd;
-}
-
 TEST(ControlServer, ServesNewlineDelimitedRequestsOverItsUnixSocketUntilAStop) {
   const fs::path path = unique_socket_path();
   LockstepDaemon d(config_text(), kSpecs);
@@ -423,13 +352,6 @@ TEST(ControlServer, ServesNewlineDelimitedRequestsOverItsUnixSocketUntilAStop) {
 }
 
 // --- bounded clients ------------------------------------------------------------------------
-
-json request(int fd, std::string& buffer, const std::string& line) {
-  const std::string out = line + "\n";
-  EXPECT_EQ(::send(fd, out.data(), out.size(), MSG_NOSIGNAL), static_cast<ssize_t>(out.size()));
-  const std::string reply = read_line(fd, buffer);
-  return json::parse(reply, nullptr, false);
-}
 
 // What a closed client reads: the server's last line (if any), then end of file.
 std::string read_until_closed(int fd) {
@@ -589,6 +511,7 @@ TEST(ControlServer, TelemetryOfTheLoopMatchesTheStatusAndGoesToCsvDecimated) {
   const fs::path csv = fs::temp_directory_path() / ("servoloop-test-" + std::to_string(::getpid()) + ".csv");
   {
     daemon::TelemetryWriter writer(csv, {"shoulder", "elbow", "cia5"});
+    s.server.report_telemetry(&writer);
     EXPECT_EQ(writer.drain(s.d.runtime.loop().telemetry()), 50u) << "cycles 0, 2, .., 98";
     ASSERT_EQ(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.7})").at("ok"), true);
     s.d.tick(11);
@@ -609,7 +532,13 @@ TEST(ControlServer, TelemetryOfTheLoopMatchesTheStatusAndGoesToCsvDecimated) {
     s.d.rig.bus("can1").set_silent(true);
     s.d.tick(30);
     EXPECT_EQ(writer.drain(s.d.runtime.loop().telemetry()), 15u);
-    writer.flush();
+    writer.sync();
+    const json t = s.status().at("telemetry");
+    EXPECT_EQ(t, json({{"path", csv.string()}, {"rotated_to", nullptr}, {"records", 65}, {"rows_written", 65},
+                       {"rows_lost", 0}, {"bytes_written", fs::file_size(csv)}, {"write_errors", 0},
+                       {"last_error", nullptr}, {"fsyncs", 1}}))
+        << "the 6 records popped by hand never reached the writer";
+    s.server.report_telemetry(nullptr);
   }
   std::ifstream in(csv);
   std::string header, line;

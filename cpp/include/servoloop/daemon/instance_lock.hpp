@@ -29,7 +29,8 @@ class InstanceLock {
 };
 
 /// Creates a missing socket directory (and its missing parents) with mode 0750, so that it is
-/// not world-readable; an existing one is left as it is. Throws Error naming the cause.
-void make_socket_directory(const std::filesystem::path& dir);
+/// not world-readable, and gives what it creates to `group` (a gid; -1: the daemon's own group);
+/// an existing one is left as it is. Throws Error naming the cause.
+void make_socket_directory(const std::filesystem::path& dir, int group = -1);
 
 }  // namespace servoloop::daemon
