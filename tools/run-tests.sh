@@ -5,7 +5,8 @@
 #   3. inside the vcan harness: the C++ CAN tests that need vcan, and the vcan integration
 #      tests (pytest, tests/vcan): real SocketCAN, simulator and daemon as separate processes;
 #   4. the C++ tests again under ASan+UBSan (all areas but lti, whose tests are long at -O1; its
-#      code still runs there through the daemon tests), and the threaded ones under TSan.
+#      code still runs there through the daemon tests; the daemon's input fuzzing runs a slice
+#      there, docs/fuzzing.md), and the threaded ones (core, rt, daemon) under TSan.
 # Set SERVOLOOP_SKIP_SANITIZERS=1 to skip 4 while iterating. Results: build/test-results/*.xml,
 # summed up in the last line.
 set -uo pipefail
@@ -44,11 +45,14 @@ if [ "${SERVOLOOP_SKIP_SANITIZERS:-0}" != 1 ]; then
   run asan ctest --test-dir build/asan -L "^($(IFS='|'; echo "${asan_areas[*]}"))\$" --output-on-failure -j2 \
     --output-junit "$PWD/$results/asan.xml"
 
-  step "threaded C++ tests under TSan (core, rt)"
+  # The daemon's threads (control thread, control server, signal thread: DaemonThreads.*) too;
+  # its input fuzzing is one thread and runs under ASan above, so it is left out here.
+  step "threaded C++ tests under TSan (core, rt, daemon)"
   run tsan-build cmake -S . -B build/tsan -G Ninja -DCMAKE_BUILD_TYPE=Debug -DCMAKE_CXX_FLAGS_DEBUG="-O1 -g" -DSERVOLOOP_WERROR=ON \
     -DSERVOLOOP_SANITIZE=thread -DSERVOLOOP_BUILD_APPS=OFF -DSERVOLOOP_BUILD_PYTHON=OFF >/dev/null
-  run tsan-build cmake --build build/tsan -j2 --target test_core test_rt
-  run tsan ctest --test-dir build/tsan -L 'core|rt' --output-on-failure --output-junit "$PWD/$results/tsan.xml"
+  run tsan-build cmake --build build/tsan -j2 --target test_core test_rt test_daemon
+  run tsan ctest --test-dir build/tsan -L 'core|rt|daemon' -E '^FuzzInputs[.]' --output-on-failure \
+    --output-junit "$PWD/$results/tsan.xml"
 fi
 
 step "summary"

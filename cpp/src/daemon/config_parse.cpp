@@ -11,6 +11,7 @@
 
 #include "daemon/config_visitors.hpp"
 #include "daemon/controllers.hpp"
+#include "daemon/toml_guard.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/bus_plan.hpp"
 #include "servoloop/daemon/config.hpp"
@@ -537,6 +538,12 @@ Config read_document(Context& ctx, const toml::table& root_table) {
 Config parse_config(std::string_view toml_text, std::string_view source_name, const ParseOptions& options) {
   detail::Diagnostics diag{std::string(source_name)};
   toml::table root;
+  if (const auto flaw = detail::toml_guard(toml_text)) {
+    const toml::source_position at{static_cast<toml::source_index>(flaw->line),
+                                   static_cast<toml::source_index>(flaw->column)};
+    diag.error(toml::source_region{at, at, nullptr}, "", "TOML syntax error: " + flaw->message);
+    diag.throw_if_errors();
+  }
   try {
     root = toml::parse(toml_text, source_name);
   } catch (const toml::parse_error& e) {

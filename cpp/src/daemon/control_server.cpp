@@ -238,9 +238,16 @@ std::span<const std::string_view> accepted_keys(std::string_view cmd) {
 
 std::string accepted_commands() { return "(accepted: " + detail::join_list(kCommands, false) + ")"; }
 
-// How a wrong value reads in a message: "string \"0.1\"", "array [0.1]", "null".
+// How a wrong value reads in a message: "string \"0.1\"", "array of 1 element", "null". An array
+// or object is described, not printed: printing recurses once per level, and a request line may
+// nest tens of thousands deep.
 std::string found(const json& v) {
   if (v.is_null()) return "null";
+  if (v.is_structured()) {
+    const std::size_t n = v.size();
+    return std::string(v.type_name()) + " of " + std::to_string(n) + (v.is_array() ? " element" : " key") +
+           (n == 1 ? "" : "s");
+  }
   std::string text = v.dump();
   if (text.size() > 40) text = text.substr(0, 37) + "...";
   return std::string(v.type_name()) + " " + text;

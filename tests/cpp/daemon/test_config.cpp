@@ -13,6 +13,7 @@
 #include <string>
 #include <vector>
 
+#include "daemon/toml_guard.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
 
@@ -476,6 +477,27 @@ TEST(ConfigErrors, SyntaxErrorsCarryLineAndColumn) {
 TEST(ConfigErrors, NoJointsIsAnError) {
   EXPECT_EQ(error_of(""), "1 error in <string>\n<string>:1:1: joints: expected at least one [joints.<name>] table, found none");
   EXPECT_NE(error_of("[buses.can0]\ninterface = \"vcan0\"\n").find("joints: expected at least one"), std::string::npos);
+}
+
+// What toml++ 3.3.0 would not refuse cleanly (undefined behaviour, an assertion; found by the
+// fuzzer, docs/fuzzing.md) is refused before it reads the text; strings and comments may still
+// hold any character, and arrays may still start a line with '['.
+TEST(ConfigErrors, TextTomlPlusPlusMishandlesIsRefusedFirstWithItsPlace) {
+  const std::string accent = error_of(minimal_with("[loop]\nrate_hz \xc3\xa9= 1"));
+  EXPECT_NE(accent.find(":14:9: TOML syntax error: a non-ASCII character outside a string or a comment"),
+            std::string::npos)
+      << accent;
+  for (const char* header : {"[", "[[=", "[[[a]]]", "[ [a]]", "[\t=x]"}) {
+    SCOPED_TRACE(header);
+    const std::string message = error_of(minimal_with(header));
+    EXPECT_NE(message.find(":13:"), std::string::npos) << message;
+    EXPECT_NE(message.find("TOML syntax error: a table header needs a key after its '['"), std::string::npos)
+        << message;
+  }
+  const Config ok = parse_config(
+      minimal_with("# caf\xc3\xa9 \xe2\x80\x94 any comment\n[telemetry]\ncsv = \"/tmp/jos\xc3\xa9 [1].csv\""));
+  EXPECT_EQ(ok.telemetry.csv, fs::path("/tmp/jos\xc3\xa9 [1].csv"));
+  EXPECT_EQ(detail::toml_guard("a = [\n  [1, 2],\n  [3, 4],\n]\nb = '''x\n[\n'''\nc = \"\\\"[\"\n"), std::nullopt);
 }
 
 TEST(ConfigErrors, AtMostSixteenJoints) {

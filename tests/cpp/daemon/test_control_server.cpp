@@ -180,7 +180,7 @@ TEST(ControlServer, SetWithMissingOrMistypedFieldsSaysWhatItNeeds) {
   expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":0.1,"torque_ff":null})"),
                "'torque_ff' must be a number, got null");
   expect_error(s.ask(R"({"cmd":"set","joint":"shoulder","position":[0.1]})"),
-               "'position' must be a number, got array [0.1]");
+               "'position' must be a number, got array of 1 element");
   expect_same_setpoint(s.d.setpoint(0), before);
 }
 
