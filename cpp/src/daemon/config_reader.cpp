@@ -64,7 +64,11 @@ Diagnostics::Entry Diagnostics::entry(const Region& at, std::string_view path, s
     text.append(":").append(std::to_string(at.begin.column));
   }
   text.append(": ");
-  if (!path.empty()) text.append(path).append(": ");
+  // A key path reads whole up to a line's worth; a longer one (a key of thousands of
+  // characters) is cut, as quoted values are.
+  constexpr std::size_t kMaxPath = 160;
+  if (path.size() > kMaxPath) text.append(path.substr(0, kMaxPath - 3)).append("...: ");
+  else if (!path.empty()) text.append(path).append(": ");
   text.append(message);
   return {at.begin, std::move(text)};
 }

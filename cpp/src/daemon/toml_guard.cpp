@@ -1,6 +1,7 @@
 #include "daemon/toml_guard.hpp"
 
 #include <cctype>
+#include <cstdio>
 
 namespace servoloop::daemon::detail {
 
@@ -33,15 +34,19 @@ class Scanner {
         at_line_start_ = false;
         continue;
       }
-      if (static_cast<unsigned char>(c) >= 0x80) {
-        return finding("a non-ASCII character outside a string or a comment (TOML allows them only there)");
-      }
-      if (c == '[' && depth_ == 0 && at_line_start_) {
+      if (auto f = stray_byte(c)) return f;
+      if (c == '[' && open_.empty() && at_line_start_) {
         if (auto f = header()) return f;
         continue;
       }
-      if (c == '[' || c == '{') ++depth_;
-      if ((c == ']' || c == '}') && depth_ > 0) --depth_;
+      if (c == '[' || c == '{') open_.push_back(c);
+      if ((c == ']' || c == '}') && !open_.empty()) {
+        if ((c == '}') != (open_.back() == '{')) {
+          return finding(std::string("'") + c + "' closes " + (open_.back() == '[' ? "an array" : "an inline table") +
+                         " (expected '" + (open_.back() == '[' ? ']' : '}') + "')");
+        }
+        open_.pop_back();
+      }
       if (c != ' ' && c != '\t' && c != '\r') at_line_start_ = false;
       ++i_;
     }
@@ -51,7 +56,7 @@ class Scanner {
  private:
   std::string_view t_;
   std::size_t i_ = 0, line_ = 1, line_begin_ = 0;
-  int depth_ = 0;
+  std::string open_;  // the arrays ('[') and inline tables ('{') the scan is in, innermost last
   bool at_line_start_ = true;
 
   void newline() {
@@ -62,6 +67,20 @@ class Scanner {
   }
 
   TomlGuardFinding finding(const std::string& message) const { return {line_, i_ - line_begin_ + 1, message}; }
+
+  // Outside strings and comments TOML allows ASCII only, and of the control characters tab, line
+  // feed and a carriage return before one.
+  std::optional<TomlGuardFinding> stray_byte(char c) const {
+    const auto u = static_cast<unsigned char>(c);
+    if (u >= 0x80) return finding("a non-ASCII character outside a string or a comment (TOML allows them only there)");
+    const bool crlf = c == '\r' && i_ + 1 < t_.size() && t_[i_ + 1] == '\n';
+    if ((u < 0x20 && c != '\t' && !crlf) || u == 0x7F) {
+      char code[8];
+      std::snprintf(code, sizeof code, "U+%04X", static_cast<unsigned>(u));
+      return finding(std::string("a control character (") + code + ") outside a string or a comment");
+    }
+    return std::nullopt;
+  }
 
   bool looking_at(std::string_view s) const { return t_.substr(i_, s.size()) == s; }
 
@@ -106,9 +125,7 @@ class Scanner {
         skip_string(t_[i_]);
         continue;
       }
-      if (static_cast<unsigned char>(t_[i_]) >= 0x80) {
-        return finding("a non-ASCII character outside a string or a comment (TOML allows them only there)");
-      }
+      if (auto f = stray_byte(t_[i_])) return f;
       ++i_;
     }
     return std::nullopt;

@@ -1,10 +1,12 @@
 #pragma once
 // Two kinds of malformed text that toml++ 3.3.0 (Debian 12's) does not refuse cleanly, found by
 // the config fuzzer (docs/fuzzing.md): a non-ASCII character outside a string or a comment
-// reaches unreachable code in its whitespace test (undefined behaviour), and a table header with
-// no key after its '[' ("[", "[[=", "[[[a]]]") fails an assertion in parse_key (an abort, or an
-// assumption the optimizer trusts; marzer/tomlplusplus#301). Both are invalid TOML 1.0, so the
-// loader refuses them itself before toml++ reads the text.
+// reaches unreachable code in its whitespace test (undefined behaviour); a table header with no
+// key after its '[' ("[", "[[=", "[[[a]]]") fails an assertion in parse_key, and a '}' or a
+// control character (vertical tab, form feed, a lone carriage return) where an array expects a
+// value fails one in parse_value (an abort, or an assumption the optimizer trusts;
+// marzer/tomlplusplus#301). All are invalid TOML 1.0, so the loader refuses them itself before
+// toml++ reads the text.
 #include <cstddef>
 #include <optional>
 #include <string>

@@ -494,6 +494,17 @@ TEST(ConfigErrors, TextTomlPlusPlusMishandlesIsRefusedFirstWithItsPlace) {
     EXPECT_NE(message.find("TOML syntax error: a table header needs a key after its '['"), std::string::npos)
         << message;
   }
+  for (const auto& [text, message] :
+       {std::pair{"[loop]\nx = [1, }", "'}' closes an array (expected ']')"},
+        std::pair{"[loop]\nx = { a = [1] ]", "']' closes an inline table (expected '}')"},
+        std::pair{"[loop]\nx = [\v1]", "a control character (U+000B) outside a string or a comment"},
+        std::pair{"[loop]\nx = [1,\r2]", "a control character (U+000D) outside a string or a comment"}}) {
+    SCOPED_TRACE(text);
+    const std::string got = error_of(minimal_with(text));
+    EXPECT_NE(got.find(std::string(":14:") ), std::string::npos) << got;
+    EXPECT_NE(got.find(std::string("TOML syntax error: ") + message), std::string::npos) << got;
+  }
+  EXPECT_NO_THROW(parse_config(std::string(minimal_with("[loop]\r\nrate_hz = 500\r\n"))));
   const Config ok = parse_config(
       minimal_with("# caf\xc3\xa9 \xe2\x80\x94 any comment\n[telemetry]\ncsv = \"/tmp/jos\xc3\xa9 [1].csv\""));
   EXPECT_EQ(ok.telemetry.csv, fs::path("/tmp/jos\xc3\xa9 [1].csv"));
