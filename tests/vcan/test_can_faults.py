@@ -83,8 +83,11 @@ def test_error_frames_latch_bus_off_stop_torque_and_recover_after_restart_and_re
     _drain(python_can_bus)
     _assert_zero_torque(db, _wire_frames(python_can_bus, 5))
 
-    # A reset fails while the controller is bus-off, and says why.
-    with rig.client() as c, pytest.raises(client.DaemonError, match=rf"reset failed: bus {bus_name}: bus_off"):
+    # A reset fails while the controller is bus-off, and says why (the bus, and before it the
+    # joint when the guest's scheduling lets its feedback age a cycle in the reset's window).
+    with rig.client() as c, pytest.raises(
+            client.DaemonError, match=rf"reset failed: (j1 \(mit node 1\): no feedback for \d+ cycles; )?"
+                                      rf"bus {bus_name}: bus_off; the fault stays \(bus_off\)"):
         c.reset()
     assert rig.status()["fault"]["reason"] == "bus_off"
 
