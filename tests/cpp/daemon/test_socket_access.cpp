@@ -281,16 +281,6 @@ TEST(SocketAccess, RequestsOverTheRateLimitWaitAndAreAllAnsweredInOrder) {
   p.max_requests_per_s = 50;
   AccessRig rig(p);
   rig.serve();
-  auto connect = [&] {
-    const int fd = ::socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
-    timeval tv{10, 0};
-    ::setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof(tv));
-    sockaddr_un addr{};
-    addr.sun_family = AF_UNIX;
-    std::strncpy(addr.sun_path, rig.path.c_str(), sizeof(addr.sun_path) - 1);
-    EXPECT_EQ(::connect(fd, reinterpret_cast<const sockaddr*>(&addr), sizeof(addr)), 0) << std::strerror(errno);
-    return fd;
-  };
   auto read_lines = [](int fd, int lines) {
     std::string all;
     char buf[65536];
@@ -301,13 +291,13 @@ TEST(SocketAccess, RequestsOverTheRateLimitWaitAndAreAllAnsweredInOrder) {
     }
     return json_lines(all);
   };
-  const int fast = connect();
+  const int fast = test::connect_client(rig.path);
   std::string burst;
   for (int i = 0; i < 60; ++i) burst += "{\"cmd\":\"set\",\"joint\":\"elbow\",\"position\":" + std::to_string(0.01 * i) + "}\n";
   const auto t0 = std::chrono::steady_clock::now();
   ASSERT_EQ(::send(fast, burst.data(), burst.size(), MSG_NOSIGNAL), static_cast<ssize_t>(burst.size()));
   // Meanwhile, another client.
-  const int other = connect();
+  const int other = test::connect_client(rig.path);
   const std::string status = "{\"cmd\":\"status\"}\n";
   ASSERT_EQ(::send(other, status.data(), status.size(), MSG_NOSIGNAL), static_cast<ssize_t>(status.size()));
   const std::vector<json> other_reply = read_lines(other, 1);
