@@ -165,7 +165,8 @@ void bind_sections(py::module_& m) {
 
   py::class_<ControllerConfig>(m, "ControllerConfig", "[joints.<name>.controller] or [groups.<name>.controller] (read-only)")
       .def_property_readonly("type", [](const ControllerConfig& c) { return enum_name(to_string(c.type)); },
-                             "'pid', 'state_feedback', 'lqr', 'place', 'computed_torque' or 'gravity_pd'")
+                             "'pid', 'state_feedback', 'lqr', 'place', 'computed_torque', 'gravity_pd', 'drive_position' or "
+                             "'drive_velocity'")
       .def_readonly("pid", &ControllerConfig::pid, "PID gains when type == 'pid'")
       .def_property_readonly(
           "state_feedback",

@@ -305,7 +305,8 @@ def schema_leaf_paths() -> set[str]:
 
 
 # Keys a PID-only file cannot show in to_dict(): other controller types, observers and groups.
-NOT_IN_A_PID_FILE = ("<controller>.", "<dynamics controller>.", "joints.<name>.observer.", "groups.")
+NOT_IN_A_PID_FILE = ("<controller>.", "<dynamics controller>.", "<drive controller>.", "joints.<name>.observer.",
+                     "groups.")
 
 
 def test_to_dict_keys_are_the_schema_keys():

@@ -2,7 +2,7 @@
 // answering on one or more SocketCAN interfaces (usually vcan), one thread per interface.
 //
 //   servoloop-sim --bus vcan0 --motor [protocol=P,][bus=IFACE,]id=1[,key=value...] [--motor ...]
-//                 [--robot urdf=FILE,ids=1:2[,bus=IFACE][,gravity=X:Y:Z][,viscous=B][,model=M]]
+//                 [--robot urdf=FILE,ids=1:2[,bus=IFACE][,gravity=X:Y:Z][,viscous=B][,model=M][,position=Q:Q]]
 //                 [--wire [bus=IFACE,]bitrate=N[,data_bitrate=N][,txqueuelen=N]]
 //                 [--substep-us 100] [--duration S] [--state-file PATH] [--verbose]
 //
@@ -67,7 +67,8 @@ extern "C" void on_dump(int) { g_dump.store(true); }
 
 constexpr const char* kUsage =
     "usage: servoloop-sim --bus IFACE --motor [protocol=P,][bus=IFACE,]id=N[,key=value...] [--motor ...]\n"
-    "                     [--robot urdf=FILE,ids=N:N...[,bus=IFACE][,gravity=X:Y:Z][,viscous=B][,model=M]]\n"
+    "                     [--robot urdf=FILE,ids=N:N...[,bus=IFACE][,gravity=X:Y:Z][,viscous=B][,model=M]\n"
+    "                              [,position=Q:Q...]]\n"
     "                     [--wire [bus=IFACE,]bitrate=N[,data_bitrate=N][,txqueuelen=N]]\n"
     "                     [--substep-us US] [--duration S] [--state-file PATH] [--verbose]\n"
     "  --bus IFACE        SocketCAN interface a motor answers on unless its spec says bus= (e.g. vcan0)\n"
@@ -75,7 +76,8 @@ constexpr const char* kUsage =
     "                     and each protocol's own (protocol=mit when not given):\n%s"
     "  --robot SPEC       a URDF robot integrated as one rigid-body plant (ABA) whose moving joints\n"
     "                     are MIT drives with ids= in the URDF's joint order; gravity [m/s^2] default\n"
-    "                     0:0:-9.81, viscous friction b [N m s/rad] per joint default 0, model default AK80-6\n"
+    "                     0:0:-9.81, viscous friction b [N m s/rad] per joint default 0, model default AK80-6,\n"
+    "                     position [rad] per joint where it starts at rest, default 0 each\n"
     "  --wire SPEC        carry the bus's frames one at a time at its bit rate, lowest id first, the\n"
     "                     drives answering latency= us after a frame (default per protocol), instead\n"
     "                     of at once; bus default --bus, data_bitrate default bitrate [bit/s],\n"
@@ -97,6 +99,7 @@ struct RobotSpec {
   servoloop::dynamics::Model model;
   double viscous = 0.0;                 // [N m s/rad]
   std::vector<MotorSpec> joints;
+  Eigen::VectorXd position{};           // [rad] where it is at rest at start; empty = zeros
 };
 
 struct Options {
@@ -110,7 +113,7 @@ struct Options {
   bool verbose = false;
 };
 
-constexpr std::string_view kRobotKeys = "urdf, ids, bus, gravity, viscous, model";
+constexpr std::string_view kRobotKeys = "urdf, ids, bus, gravity, viscous, model, position";
 
 /// "a:b:c" as numbers; nullopt when any part is not a finite number.
 std::optional<std::vector<double>> parse_list(std::string_view s) {
@@ -132,7 +135,7 @@ RobotSpec parse_robot_spec(std::string_view text) {
                       std::string(accepted) + ")");
   };
   std::string urdf, bus, model = std::string(servoloop::sim::kDefaultSimMitModel);
-  std::vector<double> ids, gravity{0.0, 0.0, -9.81};
+  std::vector<double> ids, gravity{0.0, 0.0, -9.81}, position;
   double viscous = 0.0;
   for (std::size_t start = 0; start <= text.size();) {
     const std::size_t end = std::min(text.find(',', start), text.size());
@@ -155,6 +158,10 @@ RobotSpec parse_robot_spec(std::string_view text) {
       const auto v = parse_list(value);
       if (!v || v->size() != 3) throw bad(key, value, "X:Y:Z [m/s^2], e.g. 0:0:-9.81");
       gravity = *v;
+    } else if (key == "position") {
+      const auto v = parse_list(value);
+      if (!v) throw bad(key, value, "joint positions [rad] separated by ':', e.g. -1.5708:0");
+      position = *v;
     } else if (key == "viscous") {
       const auto v = parse_double(value);
       if (!v || *v < 0.0) throw bad(key, value, "number >= 0 [N m s/rad]");
@@ -165,9 +172,15 @@ RobotSpec parse_robot_spec(std::string_view text) {
   }
   if (urdf.empty()) throw UsageError(who + ": urdf=FILE is required");
   try {
-    RobotSpec r{std::string(text), servoloop::dynamics::Model::from_urdf_file(urdf), viscous, {}};
+    RobotSpec r{std::string(text), servoloop::dynamics::Model::from_urdf_file(urdf), viscous, {}, {}};
     r.model.set_gravity({gravity[0], gravity[1], gravity[2]});
     const auto names = r.model.joint_names();
+    if (!position.empty()) {
+      if (position.size() != names.size()) {
+        throw bad("position", std::to_string(position.size()) + " values", "one per moving joint of the URDF");
+      }
+      r.position = Eigen::Map<const Eigen::VectorXd>(position.data(), static_cast<Eigen::Index>(position.size()));
+    }
     if (ids.size() != names.size()) {
       std::string list;
       for (const auto& n : names) list += (list.empty() ? "" : ":") + n;
@@ -404,7 +417,7 @@ std::vector<std::unique_ptr<BusRunner>> open_runners(const Options& o) {
     // One plant per robot, on the runner of its (single) bus, so one thread integrates it.
     BusRunner& r = runner_for(runners, robot.joints.front().bus, timing);
     auto& plant = r.runner->add_plant(
-        std::make_unique<servoloop::sim::RobotPlant>(robot.model, Eigen::VectorXd::Constant(1, robot.viscous)));
+        std::make_unique<servoloop::sim::RobotPlant>(robot.model, Eigen::VectorXd::Constant(1, robot.viscous), robot.position));
     for (std::size_t j = 0; j < robot.joints.size(); ++j) {
       r.specs.push_back(robot.joints[j]);
       r.runner->add(servoloop::sim::make_simulated_mit_drive(robot.joints[j], plant, j),

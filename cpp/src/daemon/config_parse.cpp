@@ -217,16 +217,6 @@ void check_drive_timeout(const TableReader& r, const JointConfig& j) {
 void read_fault(const TableReader& parent, const toml::table& t, JointConfig& j) {
   const TableReader r(parent.ctx(), t, parent.key_path("fault"), table_spec("joints.<name>.fault"));
   read_described(r, j.fault);
-  const std::string_view name = drivers::kFaultReactionNames[static_cast<std::size_t>(j.fault.reaction)];
-  if (j.protocol != nullptr && !j.protocol->can_react(j.fault.reaction)) {
-    std::vector<std::string_view> names;
-    for (const drivers::FaultReaction x : j.protocol->reactions) names.push_back(drivers::kFaultReactionNames[static_cast<std::size_t>(x)]);
-    r.reject("reaction", *r.find("reaction"),
-             "protocol " + quote(j.protocol->name) + " drives can " + join_words(names, true, "or"));
-  }
-  if (j.fault.reaction == drivers::FaultReaction::kHold && j.fault.hold_kp_nm_per_rad <= 0.0) {
-    r.ctx().diag.error(r.where(), r.key_path("hold_kp"), std::string("required > 0 with reaction = ") + quote(name));
-  }
   if (r.find("following_error", false) != nullptr && j.fault.following_error_rad == 0.0) {
     r.warn("following_error", "0: a joint that does not follow its setpoint (blocked, reversed, slipping) is not noticed");
   }
@@ -286,8 +276,9 @@ std::optional<ControllerType> peek_type(const toml::table& t) {
   return static_cast<ControllerType>(it - names.begin());
 }
 
-/// The controller table of a joint (one name, pid allowed) or a group of joints.
-ControllerConfig read_controller(const TableReader& parent, const toml::table& t, const std::vector<std::string>& names,
+/// The controller table of a joint (one joint, pid allowed) or a group of joints. With no joints
+/// (a group member did not resolve) only its type is checked: the keys depend on the members.
+ControllerConfig read_controller(const TableReader& parent, const toml::table& t, std::span<JointConfig* const> joints,
                                  bool for_group) {
   const ControllerKind& kind = controller_kind(peek_type(t).value_or(ControllerType::kPid));
   const TableReader r(parent.ctx(), t, parent.key_path("controller"), table_spec(kind.table));
@@ -300,7 +291,7 @@ ControllerConfig read_controller(const TableReader& parent, const toml::table& t
     }
     r.reject("type", *r.find("type"), "a group's controller is " + join_words(allowed, true, "or"));
   }
-  kind.read(r, c, names);
+  if (!joints.empty()) kind.read(r, c, joints);
   return c;
 }
 
@@ -351,7 +342,10 @@ JointConfig read_joint(std::string name, const TableReader& r) {
   r.read("torque_limit", j.torque_limit_nm);
   read_initial_setpoint(r, j, limits_ok);
   // Required unless a group runs the joint: read_groups() checks that once groups are known.
-  if (const toml::table* t = r.read_table("controller", false)) j.controller = read_controller(r, *t, {j.name}, false);
+  if (const toml::table* t = r.read_table("controller", false)) {
+    JointConfig* const self = &j;
+    j.controller = read_controller(r, *t, {&self, 1}, false);
+  }
   if (const toml::table* t = r.read_table("trajectory", false)) {
     j.trajectory = read_trajectory(TableReader(r.ctx(), *t, r.key_path("trajectory"),
                                                table_spec("joints.<name>.trajectory")),
@@ -380,11 +374,55 @@ void read_buses(const TableReader& root, Config& config) {
                       });
 }
 
-/// Where each joint was defined and whether it has its own controller table.
+/// Where each joint was defined, whether it has its own controller table, and where its fault
+/// reaction was chosen (the fault table's reaction key, the fault table, or the joint's table).
 struct JointSite {
   Region at;
   bool has_controller = false;
+  Region reaction_at;
 };
+
+Region reaction_region(const TableReader& r) {
+  const toml::node* fault = r.find("fault", false);
+  if (fault == nullptr || !fault->is_table()) return r.where();
+  const toml::node* reaction = fault->as_table()->get("reaction");
+  return reaction != nullptr ? reaction->source() : fault->source();
+}
+
+// The reaction must be one the joint's drive can carry out in the mode its controller gives it
+// (known once groups are read); hold on an impedance drive needs its stiffness.
+void check_reaction(Context& ctx, const JointConfig& j, const Region& at) {
+  if (j.protocol == nullptr) return;
+  const drivers::FaultReaction reaction = j.fault.reaction;
+  const CommandMode mode = j.drive_control.mode;
+  const std::string path = join_path(join_path("joints", j.name), "fault");
+  const std::string name = quote(drivers::kFaultReactionNames[static_cast<std::size_t>(reaction)]);
+  if (!j.protocol->can_react(reaction, mode)) {
+    std::vector<std::string_view> names;
+    for (std::size_t k = 0; k < drivers::kFaultReactionNames.size(); ++k) {
+      if (j.protocol->can_react(static_cast<drivers::FaultReaction>(k), mode)) names.push_back(drivers::kFaultReactionNames[k]);
+    }
+    std::string message = "expected a reaction the joint's drive can carry out, found " + name + "; protocol " +
+                          quote(j.protocol->name) + " drives in " +
+                          std::string(kCommandModeNames[static_cast<std::size_t>(mode)]) + " mode can " +
+                          join_words(names, true, "or");
+    if (mode != CommandMode::kTorque && reaction == drivers::FaultReaction::kZeroTorque) {
+      message += " (a drive following a target cannot be told zero torque; \"disable\" coasts it)";
+    } else if (reaction == drivers::FaultReaction::kHold && !j.protocol->impedance) {
+      message += " (\"hold\" needs a drive that follows a position: controller type \"drive_position\")";
+    }
+    ctx.diag.error(at, join_path(path, "reaction"), message);
+    return;
+  }
+  if (reaction != drivers::FaultReaction::kHold) return;
+  if (j.protocol->impedance && j.fault.hold_kp_nm_per_rad <= 0.0) {
+    ctx.diag.error(at, join_path(path, "hold_kp"), "required > 0 with reaction = " + name);
+  } else if (!j.protocol->impedance && j.fault.hold_kp_nm_per_rad > 0.0) {
+    ctx.diag.warning(at, join_path(path, "hold_kp"),
+                     "has no effect: a drive_position " + std::string(j.protocol->name) +
+                         " drive holds with its own gains");
+  }
+}
 
 void read_joints(const TableReader& root, Config& config, std::vector<JointSite>& sites) {
   Context& ctx = root.ctx();
@@ -393,7 +431,7 @@ void read_joints(const TableReader& root, Config& config, std::vector<JointSite>
                       [&](std::string name, const Region& at, const TableReader& r) {
                         if (config.joints.size() == kMaxJoints) overflow_at = at;
                         config.joints.push_back(read_joint(std::move(name), r));
-                        sites.push_back({r.where(), r.find("controller", false) != nullptr});
+                        sites.push_back({r.where(), r.find("controller", false) != nullptr, reaction_region(r)});
                       });
   if (config.joints.size() > kMaxJoints) {
     ctx.diag.error(overflow_at, "joints",
@@ -444,7 +482,11 @@ GroupConfig read_group(std::string name, const TableReader& r, Config& config, c
     }
   }
   if (const toml::table* t = r.read_table("controller")) {
-    g.controller = read_controller(r, *t, g.joints, true);
+    std::vector<JointConfig*> members;
+    for (const std::size_t i : g.indices) members.push_back(&config.joints[i]);
+    // A member listed wrongly is reported above; the controller's keys are read once all resolved.
+    if (members.size() != g.joints.size()) members.clear();
+    g.controller = read_controller(r, *t, members, true);
   }
   return g;
 }
@@ -534,6 +576,9 @@ Config read_document(Context& ctx, const toml::table& root_table) {
   std::vector<JointSite> sites;
   read_joints(root, config, sites);
   read_groups(root, config, sites);
+  for (std::size_t i = 0; i < config.joints.size() && i < sites.size(); ++i) {
+    check_reaction(ctx, config.joints[i], sites[i].reaction_at);
+  }
   if (!ctx.diag.has_errors()) check_bus_loads(ctx, config);
   return config;
 }

@@ -131,13 +131,40 @@ constexpr std::array kDynamicsControllerTail{
             "gravity acceleration in the URDF's base frame", false, "[0.0, 0.0, -9.81]"},
 };
 
+constexpr std::array kDriveControllerTail{
+    KeySpec{"feedforward", choice(control::kFeedforwardNames),
+            "torque feedforward sent with each target: \"none\"; \"gravity\" = g(q_d); \"inverse_dynamics\" = "
+            "M(q_d) qdd_d + C(q_d, qd_d) qd_d + g(q_d), from the URDF (plus the setpoint's torque_ff, within "
+            "torque_limit)",
+            false, "\"none\""},
+    KeySpec{"kp", {.kind = Kind::kNumberList, .min = 0, .unit = "[N m/rad]", .form = "N numbers >= 0, one per joint"},
+            "drive-side stiffness per joint: mit: in every frame (drive_position: required > 0; drive_velocity: 0); "
+            "odrive: pos_gain = kp / kd at enable; cia402: 0 (the drive keeps its own tuning)",
+            false, "0 each (odrive: the axis's own gains)"},
+    KeySpec{"kd", {.kind = Kind::kNumberList, .min = 0, .unit = "[N m s/rad]", .form = "N numbers >= 0, one per joint"},
+            "drive-side damping per joint: mit: in every frame (drive_velocity: required > 0); odrive: vel_gain at "
+            "enable; cia402: 0",
+            false, "0 each"},
+    KeySpec{"ki", {.kind = Kind::kNumberList, .min = 0, .unit = "[N m/rad]", .form = "N numbers >= 0, one per joint"},
+            "odrive: the velocity loop's vel_integrator_gain at enable (joint side); mit, cia402: 0", false, "0 each"},
+    KeySpec{"urdf", string_of(path_text, "a file path"),
+            "URDF of the robot (feedforward gravity or inverse_dynamics: required); relative to the config file"},
+    KeySpec{"urdf_joints", {.kind = Kind::kNameList, .form = "N URDF joint names, in the URDF's coordinate order"},
+            "the URDF joint each joint is", false, "the joints' own names"},
+    KeySpec{"gravity",
+            {.kind = Kind::kNumberList, .min = -kInf, .min_exclusive = true, .max_exclusive = true, .unit = "[m/s^2]",
+             .form = "3 finite numbers, the URDF base frame's x, y, z"},
+            "gravity acceleration in the URDF's base frame", false, "[0.0, 0.0, -9.81]"},
+};
+
 constexpr std::array kGroupKeys{
     KeySpec{"joints",
             {.kind = Kind::kNameList, .form = "names of joints defined in [joints], each in one group at most",
              .accepts = plain_name},
             "the joints the group's controller runs, in its order", kRequired},
     KeySpec{"controller", table(),
-            "the group's controller (type state_feedback, lqr, place, computed_torque or gravity_pd)", kRequired},
+            "the group's controller (type state_feedback, lqr, place, computed_torque, gravity_pd, drive_position or "
+            "drive_velocity)", kRequired},
 };
 
 // "a and b: 1..127, c: 0..62": the protocols grouped by node id range, in table order.
@@ -268,6 +295,11 @@ std::vector<TableSpec> build_tables() {
       "\"computed_torque\" = tau = M(q) (qdd_d + kd e' + kp e) + C(q, qd) qd + g(q); "
       "\"gravity_pd\" = tau = kp e + kd e' + g(q)",
       kDynamicsControllerTail);
+  static const std::vector<KeySpec> drive_side = controller_keys(
+      "\"drive_position\" = the drive follows the setpoint's position with its own loop (CiA 402 CSP, ODrive "
+      "POSITION_CONTROL, MIT p_des with kp, kd), the setpoint's velocity and the feedforward going along; "
+      "\"drive_velocity\" = it follows the setpoint's velocity (CSV, VELOCITY_CONTROL, MIT v_des with kd)",
+      kDriveControllerTail);
   static const std::string fault_doc =
       "Optional. From the cycle a fault latches (any joint's, any bus's), every joint runs its reaction; its "
       "drive is disabled once the joint is at rest or after disable_ms, and stays disabled until a reset "
@@ -302,6 +334,14 @@ std::vector<TableSpec> build_tables() {
                 "clamped to each joint's torque_limit; the setpoints' acceleration is the "
                 "feedforward qdd_d.",
                 model_based},
+      TableSpec{"<drive controller>",
+                "`[joints.<name>.controller]` or `[groups.<name>.controller]` with type = \"drive_position\" or "
+                "\"drive_velocity\": each drive closes the loop itself, at its own rate, on its own encoder; every "
+                "cycle the host sends the setpoint (shaped by [joints.<name>.trajectory] when there is one) as the "
+                "drive's target, with the setpoint's velocity as velocity feedforward and a torque feedforward "
+                "(docs/control-modes.md). drive_velocity joints without a trajectory table integrate the setpoint's "
+                "velocity into the position the supervisor's following error is measured against.",
+                drive_side},
       TableSpec{"joints.<name>.fault", fault_doc, keys_of<FaultConfig>()},
       TableSpec{"joints.<name>.trajectory",
                 "Optional. When present, each cycle a jerk-limited filter moves the joint's setpoint "

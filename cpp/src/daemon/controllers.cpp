@@ -6,11 +6,13 @@
 #include <array>
 
 #include "daemon/config_visitors.hpp"
+#include "servoloop/control/drive_side_controller.hpp"
 #include "servoloop/control/pid_controller.hpp"
 #include "servoloop/control/state_feedback_controller.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/dynamics/joint_controllers.hpp"
 #include "servoloop/dynamics/model.hpp"
+#include "servoloop/dynamics/rigid_body_dynamics.hpp"
 #include "servoloop/lti/place.hpp"
 #include "servoloop/lti/riccati.hpp"
 
@@ -32,7 +34,14 @@ void warn_about_pid(const TableReader& r, const control::PidJointOptions& p) {
   }
 }
 
-void read_pid(const TableReader& r, ControllerConfig& c, const std::vector<std::string>&) {
+// The joints' names, in the controller's order.
+std::vector<std::string> names_of(std::span<JointConfig* const> joints) {
+  std::vector<std::string> names;
+  for (const JointConfig* j : joints) names.push_back(j->name);
+  return names;
+}
+
+void read_pid(const TableReader& r, ControllerConfig& c, std::span<JointConfig* const>) {
   read_described(r, c.pid);
   warn_about_pid(r, c.pid);
 }
@@ -97,7 +106,7 @@ void design_gain(const TableReader& r, StateFeedbackConfig& f, ControllerType ty
   }
 }
 
-void read_state_feedback(const TableReader& r, ControllerConfig& c, const std::vector<std::string>& joints) {
+void read_state_feedback(const TableReader& r, ControllerConfig& c, std::span<JointConfig* const> joints) {
   const auto n = static_cast<Eigen::Index>(std::max<std::size_t>(joints.size(), 1));
   StateFeedbackConfig& f = c.state_feedback;
   if (!check_feedback_keys(r, c.type)) return;
@@ -166,20 +175,27 @@ void check_urdf(const TableReader& r, const DynamicsControllerConfig& d, const s
                          join_list(want, true) + "; list them in the URDF's order (or map them with urdf_joints)");
 }
 
-void read_dynamics(const TableReader& r, ControllerConfig& c, const std::vector<std::string>& names) {
-  DynamicsControllerConfig& d = c.dynamics;
+// urdf, urdf_joints and gravity; true when a URDF is given (and then checked against the joints).
+bool read_model_keys(const TableReader& r, DynamicsControllerConfig& d, const std::vector<std::string>& names) {
   const std::size_t n = names.size();
   std::string urdf;
   const bool have_urdf = r.read("urdf", urdf);
   if (have_urdf) d.urdf = r.ctx().resolve(urdf);
-  r.read_numbers("kp", n, d.kp);
-  r.read_numbers("kd", n, d.kd);
   r.read_numbers("gravity", 3, d.gravity);
   if (r.read_names("urdf_joints", d.urdf_joints) && d.urdf_joints.size() != n) {
     r.reject("urdf_joints", *r.find("urdf_joints"), std::to_string(n) + " names, one per joint");
     d.urdf_joints.clear();
   }
   if (have_urdf && !names.empty()) check_urdf(r, d, names);
+  return have_urdf;
+}
+
+void read_dynamics(const TableReader& r, ControllerConfig& c, std::span<JointConfig* const> joints) {
+  DynamicsControllerConfig& d = c.dynamics;
+  const std::vector<std::string> names = names_of(joints);
+  r.read_numbers("kp", names.size(), d.kp);
+  r.read_numbers("kd", names.size(), d.kd);
+  read_model_keys(r, d, names);
 }
 
 void dynamics_json(const ControllerConfig& c, Json& out) {
@@ -206,11 +222,88 @@ std::unique_ptr<control::Controller> make_model_based(const ControllerConfig& c,
   return std::make_unique<dynamics::GravityPdController>(std::move(model), kp, kd, limits);
 }
 
+// --- drive-side control: drive_position, drive_velocity ---------------------------------------
+
+CommandMode mode_of(ControllerType type) noexcept {
+  return type == ControllerType::kDrivePosition ? CommandMode::kPosition : CommandMode::kVelocity;
+}
+
+// What a protocol's check found, at the controller's key or at the joint's own limit key.
+void report_control_problems(const TableReader& r, const JointConfig& j, const drivers::ControlProblem& p) {
+  const bool joint_key = p.key == "torque_limit" || p.key == "velocity_limit";
+  const std::string path = joint_key ? "joints." + j.name + "." + p.key : r.key_path(p.key);
+  const toml::node* at = joint_key ? nullptr : r.find(p.key, false);
+  std::string message = p.message;
+  if (!joint_key) message = "joint " + quote(j.name) + " (" + std::string(j.protocol->name) + "): " + message;
+  r.ctx().diag.error(at != nullptr ? at->source() : r.where(), path, message);
+}
+
+void read_drive_side(const TableReader& r, ControllerConfig& c, std::span<JointConfig* const> joints) {
+  DynamicsControllerConfig& d = c.dynamics;
+  DriveSideConfig& s = c.drive_side;
+  const std::vector<std::string> names = names_of(joints);
+  const std::size_t n = names.size();
+  r.read_numbers("kp", n, d.kp);
+  r.read_numbers("kd", n, d.kd);
+  r.read_numbers("ki", n, s.ki);
+  r.read_choice("feedforward", s.feedforward);
+  const bool have_urdf = read_model_keys(r, d, names);
+  const std::string_view ff = control::kFeedforwardNames[static_cast<std::size_t>(s.feedforward)];
+  if (s.feedforward != control::Feedforward::kNone && !have_urdf && r.find("urdf", false) == nullptr) {
+    r.ctx().diag.error(r.where(), r.key_path("urdf"), "required with feedforward = " + quote(ff) + ": the arm's model");
+  }
+  if (s.feedforward == control::Feedforward::kNone && have_urdf) {
+    r.warn("urdf", "has no effect with feedforward = \"none\"");
+  }
+  auto at = [](const std::vector<double>& v, std::size_t k) { return k < v.size() ? v[k] : 0.0; };
+  for (std::size_t k = 0; k < joints.size(); ++k) {
+    JointConfig& j = *joints[k];
+    j.drive_control = {mode_of(c.type), at(d.kp, k), at(d.kd, k), at(s.ki, k)};
+    if (j.protocol == nullptr || j.protocol->check_control == nullptr) continue;
+    const drivers::DriveSpec spec{j.node_id, j.model, j.drive, 127, j.drive_control};
+    for (const drivers::ControlProblem& p :
+         j.protocol->check_control(spec, {j.torque_limit_nm, j.velocity_limit_rad_s})) {
+      report_control_problems(r, j, p);
+    }
+  }
+}
+
+void drive_side_json(const ControllerConfig& c, Json& out) {
+  const DynamicsControllerConfig& d = c.dynamics;
+  out["feedforward"] = control::kFeedforwardNames[static_cast<std::size_t>(c.drive_side.feedforward)];
+  out["kp"] = d.kp;
+  out["kd"] = d.kd;
+  out["ki"] = c.drive_side.ki;
+  out["urdf"] = d.urdf.empty() ? Json(nullptr) : Json(d.urdf.string());
+  out["urdf_joints"] = d.urdf_joints;
+  out["gravity"] = d.gravity;
+}
+
+std::unique_ptr<control::Controller> make_drive_side(const ControllerConfig& c, const ControllerJoints& joints) {
+  const DynamicsControllerConfig& d = c.dynamics;
+  const CommandMode mode = mode_of(c.type);
+  std::vector<control::DriveSideJoint> per_joint;
+  for (std::size_t k = 0; k < joints.torque_limits.size(); ++k) {
+    const double kp = k < d.kp.size() ? d.kp[k] : 0.0;
+    const double kd = k < d.kd.size() ? d.kd[k] : 0.0;
+    per_joint.push_back({kp, kd, joints.torque_limits[k]});
+  }
+  std::unique_ptr<control::InverseDynamicsModel> model;
+  if (c.drive_side.feedforward != control::Feedforward::kNone) {
+    dynamics::Model m = dynamics::Model::from_urdf_file(d.urdf.string());
+    m.set_gravity(dynamics::Vector3(d.gravity[0], d.gravity[1], d.gravity[2]));
+    model = std::make_unique<dynamics::RigidBodyDynamics>(std::move(m));
+  }
+  return std::make_unique<control::DriveSideController>(mode, std::move(per_joint), c.drive_side.feedforward,
+                                                        std::move(model));
+}
+
 // --- the table ----------------------------------------------------------------------------------
 
 constexpr std::string_view kPidTable = "joints.<name>.controller";
 constexpr std::string_view kFeedbackTable = "<controller>";
 constexpr std::string_view kDynamicsTable = "<dynamics controller>";
+constexpr std::string_view kDriveSideTable = "<drive controller>";
 
 constexpr std::array kKinds{
     ControllerKind{ControllerType::kPid, "pid", kPidTable, false, read_pid, pid_json, make_pid},
@@ -224,6 +317,10 @@ constexpr std::array kKinds{
                    dynamics_json, make_model_based},
     ControllerKind{ControllerType::kGravityPd, "gravity_pd", kDynamicsTable, true, read_dynamics, dynamics_json,
                    make_model_based},
+    ControllerKind{ControllerType::kDrivePosition, "drive_position", kDriveSideTable, true, read_drive_side,
+                   drive_side_json, make_drive_side},
+    ControllerKind{ControllerType::kDriveVelocity, "drive_velocity", kDriveSideTable, true, read_drive_side,
+                   drive_side_json, make_drive_side},
 };
 
 constexpr bool rows_in_enum_order() {

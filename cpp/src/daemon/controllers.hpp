@@ -31,8 +31,9 @@ struct ControllerKind {
   std::string_view name;   ///< `controller.type` value
   std::string_view table;  ///< schema table of its keys ("joints.<name>.controller", "<controller>", ...)
   bool group_allowed;      ///< a [groups.<name>] may run it (pid: single joints only)
-  /// Reads the keys of its table into c (the type is already set); `joints` names the joints.
-  void (*read)(const TableReader& r, ControllerConfig& c, const std::vector<std::string>& joints);
+  /// Reads the keys of its table into c (the type is already set) for `joints`, the joints it
+  /// runs in its order (each read up to its controller; a reader may set their drive_control).
+  void (*read)(const TableReader& r, ControllerConfig& c, std::span<JointConfig* const> joints);
   /// The keys after "type" as JSON.
   void (*to_json)(const ControllerConfig& c, Json& out);
   /// The controller the loop runs (set-up time; throws ConfigError / Error).

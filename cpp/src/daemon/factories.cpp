@@ -19,7 +19,7 @@ std::unique_ptr<can::Bus> make_bus(const BusConfig& bus) {
 std::unique_ptr<drivers::Drive> make_drive(const JointConfig& joint, std::uint8_t master_node_id) {
   if (joint.protocol == nullptr) throw ConfigError("joints." + joint.name + ".protocol: none given");
   try {
-    return joint.protocol->make_drive({joint.node_id, joint.model, joint.drive, master_node_id});
+    return joint.protocol->make_drive({joint.node_id, joint.model, joint.drive, master_node_id, joint.drive_control});
   } catch (const ConfigError& e) {
     throw ConfigError("joints." + joint.name + "." + e.what());
   }

@@ -23,7 +23,7 @@ namespace servoloop::daemon {
 
 namespace {
 
-std::vector<can::Bus*> raw(const std::vector<std::unique_ptr<can::Bus>>& v) {
+std::vector<can::Bus*> raw(const std::vector<std::unique_ptr<TappedBus>>& v) {
   std::vector<can::Bus*> out;
   for (const auto& p : v) out.push_back(p.get());
   return out;
@@ -66,8 +66,9 @@ Runtime::Runtime(Config config, BusFactory open_bus)
     : config_(std::move(config)), stall_(static_cast<std::int64_t>(config_.loop.stall_ms) * 1'000'000) {
   for (const auto& b : config_.buses) {
     // Only servoloopd's own SocketCAN buses are checked against their interface's bit timing.
-    buses_.push_back(open_bus ? open_bus(b) : open_checked_bus(b, bus_checks_));
-    if (!buses_.back()) throw CanError("bus '" + b.name + "': the bus factory returned no bus");
+    std::unique_ptr<can::Bus> bus = open_bus ? open_bus(b) : open_checked_bus(b, bus_checks_);
+    if (!bus) throw CanError("bus '" + b.name + "': the bus factory returned no bus");
+    buses_.push_back(std::make_unique<TappedBus>(std::move(bus), frame_tap_, static_cast<std::uint8_t>(buses_.size())));
   }
   std::vector<rt::LoopJoint> joints;
   std::vector<rt::ControllerGroup> groups;
@@ -82,6 +83,7 @@ Runtime::Runtime(Config config, BusFactory open_bus)
     lj.limits = joint_limits(j, config_.loop.rate_hz);
     lj.reaction = joint_reaction(j, config_.loop.rate_hz);
     lj.setpoint_limits = setpoint_limits(j);
+    lj.mode = j.drive_control.mode;
     estimators_.push_back(make_estimator(j, *drives_.back(), config_.loop.rate_hz));
     lj.estimator = estimators_.back().get();
     joints.push_back(lj);
@@ -122,9 +124,16 @@ void Runtime::request_stop() noexcept {
 
 void Runtime::send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept, bool only_unready) {
   for (std::size_t i = 0; i < drives_.size(); ++i) {
-    if (only_unready && drives_[i]->ready() && drives_[i]->feedback_count() > 0) continue;
+    const bool is_ready = drives_[i]->ready() && drives_[i]->feedback_count() > 0;
     std::vector<can::Frame> frames(drives_[i]->max_frames_per_call());
-    const std::size_t n = ((*drives_[i]).*encode)(frames);
+    std::size_t n = 0;
+    if (!only_unready || !is_ready) {
+      n = ((*drives_[i]).*encode)(frames);
+    } else {
+      // A drive that is ready keeps hearing from us while the others get there, so that its own
+      // command watchdog (ODrive's, an MIT actuator's timeout) does not trip before the loop runs.
+      n = drives_[i]->encode_command(drivers::resting_command(*drives_[i]), frames);
+    }
     can::Bus& bus = *buses_[loop_->joint_bus(i)];
     for (std::size_t k = 0; k < n; ++k) {
       // Outside the loop a full transmit queue is worth a short wait rather than a lost frame.

@@ -87,6 +87,16 @@ std::vector<PdoConfig> default_rpdos(cia402::Mode mode) {
   return {make_pdo(1, {{od::kControlword, 0, 16}, target_entry(mode)})};
 }
 
+std::vector<PdoConfig> feedforward_rpdos(cia402::Mode mode) {
+  std::vector<PdoConfig> pdos = default_rpdos(mode);
+  if (mode == cia402::Mode::kCyclicSyncPosition) {
+    pdos.push_back(make_pdo(2, {{od::kVelocityOffset, 0, 32}, {od::kTorqueOffset, 0, 16}}));
+  } else if (mode == cia402::Mode::kCyclicSyncVelocity) {
+    pdos.push_back(make_pdo(2, {{od::kTorqueOffset, 0, 16}}));
+  }
+  return pdos;
+}
+
 std::vector<PdoConfig> default_tpdos() {
   return {make_pdo(1, {{od::kStatusword, 0, 16}, {od::kPositionActual, 0, 32}}),
           make_pdo(2, {{od::kVelocityActual, 0, 32}, {od::kTorqueActual, 0, 16}})};
@@ -239,6 +249,15 @@ PowerState Cia402Drive::power_state() const noexcept {
     case cia402::State::kFaultReactionActive: return PowerState::kFault;
     default: return PowerState::kDisabled;
   }
+}
+
+CommandMode Cia402Drive::command_mode() const noexcept {
+  switch (params_.mode) {
+    case cia402::Mode::kCyclicSyncPosition: return CommandMode::kPosition;
+    case cia402::Mode::kCyclicSyncVelocity: return CommandMode::kVelocity;
+    case cia402::Mode::kCyclicSyncTorque: break;
+  }
+  return CommandMode::kTorque;
 }
 
 Cia402Drive::Targets Cia402Drive::hold_targets() const noexcept {

@@ -27,6 +27,14 @@ void validate(const OdriveDriveParams& p) {
     throw ConfigError("odrive drive " + std::to_string(p.node_id) + ": gear ratio " +
                       std::to_string(p.gear_ratio) + " is invalid (accepted: finite, > 0 motor turns per joint turn)");
   }
+  if (const auto& g = p.gains) {
+    for (const float gain : {g->pos_gain, g->vel_gain, g->vel_integrator_gain}) {
+      if (!std::isfinite(gain) || gain < 0.0F) {
+        throw ConfigError("odrive drive " + std::to_string(p.node_id) + ": gain " + std::to_string(gain) +
+                          " is invalid (accepted: finite, >= 0)");
+      }
+    }
+  }
 }
 
 od::ControlMode control_mode_of(OdriveCommandMode m) noexcept {
@@ -172,7 +180,7 @@ PowerState OdriveDrive::power_state() const noexcept {
 }
 
 std::size_t OdriveDrive::encode_enable(std::span<can::Frame> out) noexcept {
-  if (out.size() < 3 || ready()) return 0;
+  if (out.size() < enable_frame_count() || ready()) return 0;
   // Set_Axis_State restarts the closed loop (setpoint, integrator), so it goes out again only
   // when the drive evidently did not take it: it disarmed with an error, or never answered.
   const bool refused = heartbeat_after_enable_ && heartbeat_.axis_error != 0 &&
@@ -191,8 +199,27 @@ std::size_t OdriveDrive::encode_enable(std::span<can::Frame> out) noexcept {
   out[0] = frame_of(od::ClearErrors{});
   out[1] = frame_of(od::SetControllerMode{static_cast<std::uint32_t>(control_mode_of(params_.mode)),
                                           static_cast<std::uint32_t>(od::InputMode::kPassthrough)});
-  out[2] = frame_of(od::SetAxisState{static_cast<std::uint32_t>(od::AxisState::kClosedLoopControl)});
-  return 3;
+  std::size_t n = 2;
+  if (const auto& g = params_.gains) {
+    if (params_.mode == OdriveCommandMode::kPosition) out[n++] = frame_of(od::SetPosGain{g->pos_gain});
+    out[n++] = frame_of(od::SetVelGains{g->vel_gain, g->vel_integrator_gain});
+  }
+  out[n++] = frame_of(od::SetAxisState{static_cast<std::uint32_t>(od::AxisState::kClosedLoopControl)});
+  return n;
+}
+
+std::size_t OdriveDrive::enable_frame_count() const noexcept {
+  if (!params_.gains) return 3;
+  return params_.mode == OdriveCommandMode::kPosition ? 5 : 4;  // Set_Pos_Gain, Set_Vel_Gains
+}
+
+CommandMode OdriveDrive::command_mode() const noexcept {
+  switch (params_.mode) {
+    case OdriveCommandMode::kPosition: return CommandMode::kPosition;
+    case OdriveCommandMode::kVelocity: return CommandMode::kVelocity;
+    case OdriveCommandMode::kTorque: break;
+  }
+  return CommandMode::kTorque;
 }
 
 std::size_t OdriveDrive::encode_disable(std::span<can::Frame> out) noexcept {

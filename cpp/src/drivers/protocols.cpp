@@ -3,7 +3,10 @@
 
 #include <algorithm>
 #include <array>
+#include <numbers>
 #include <optional>
+#include <string>
+#include <vector>
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/drivers/canopen_sdo_client.hpp"
@@ -27,7 +30,47 @@ std::unique_ptr<Drive> make_mit(const DriveSpec& spec) {
   return std::make_unique<MitDrive>(p);
 }
 
-// --- ODrive CANSimple: torque control (Set_Input_Torque), the daemon computes the torque ------
+// A number as the messages show it ("0.5", "500").
+std::string shown(double v) {
+  std::string t = std::to_string(v);
+  t.erase(t.find_last_not_of('0') + 1);
+  if (!t.empty() && t.back() == '.') t.pop_back();
+  return t;
+}
+
+// The drive takes kp and kd in every frame within its model's 12-bit ranges; it has no integrator.
+std::vector<ControlProblem> check_mit_control(const DriveSpec& spec, const JointBounds& bounds) {
+  const DriveControl& c = spec.control;
+  const auto limits = mit::model_limits(spec.model);
+  if (c.mode == CommandMode::kTorque || !limits) return {};
+  std::vector<ControlProblem> out;
+  const std::string model(spec.model);
+  if (c.mode == CommandMode::kPosition && !(c.kp_nm_per_rad > 0.0)) {
+    out.push_back({"kp", "required > 0 for a drive_position joint on an MIT drive: its PD law is the position loop"});
+  }
+  if (c.mode == CommandMode::kVelocity && c.kp_nm_per_rad != 0.0) {
+    out.push_back({"kp", "must be 0 for a drive_velocity joint: an MIT drive with kp > 0 pulls toward a position"});
+  }
+  if (c.mode == CommandMode::kVelocity && !(c.kd_nm_s_per_rad > 0.0)) {
+    out.push_back({"kd", "required > 0 for a drive_velocity joint on an MIT drive: its damping is the velocity loop"});
+  }
+  if (c.kp_nm_per_rad > limits->kp_max) {
+    out.push_back({"kp", shown(c.kp_nm_per_rad) + " N m/rad is beyond " + model + "'s kp field (" + shown(limits->kp_min) +
+                             ".." + shown(limits->kp_max) + " N m/rad)"});
+  }
+  if (c.kd_nm_s_per_rad > limits->kd_max) {
+    out.push_back({"kd", shown(c.kd_nm_s_per_rad) + " N m s/rad is beyond " + model + "'s kd field (" +
+                             shown(limits->kd_min) + ".." + shown(limits->kd_max) + " N m s/rad)"});
+  }
+  if (c.ki_nm_per_rad != 0.0) out.push_back({"ki", "must be 0: MIT drives have no integrator"});
+  if (bounds.velocity_limit_rad_s > limits->v_max) {
+    out.push_back({"velocity_limit", shown(bounds.velocity_limit_rad_s) + " rad/s is beyond " + model +
+                                         "'s v_des field (" + shown(limits->v_max) + " rad/s)"});
+  }
+  return out;
+}
+
+// --- ODrive CANSimple: torque, velocity or position control, gains given at enable -----------
 
 // "A.B.C" -> its three parts (0..255 each), or nothing.
 std::optional<std::array<std::uint8_t, 3>> version_parts(std::string_view text) noexcept {
@@ -61,22 +104,92 @@ odrive::WatchdogEndpoints watchdog_endpoints_of(const DriveSettings& s) {
   return e;
 }
 
+OdriveCommandMode odrive_mode_of(CommandMode mode) noexcept {
+  switch (mode) {
+    case CommandMode::kPosition: return OdriveCommandMode::kPosition;
+    case CommandMode::kVelocity: return OdriveCommandMode::kVelocity;
+    case CommandMode::kTorque: break;
+  }
+  return OdriveCommandMode::kTorque;
+}
+
+// Joint-side stiffness and damping as the firmware's P position / PI velocity cascade: with
+// vel_gain = kd and pos_gain = kp / kd its torque is kp e + kd (v_ff - v) (+ the integrator), the
+// MIT impedance law. Motor side: a joint rad/s is gear / (2 pi) motor turn/s and a joint N m is
+// gear motor N m, so velocity gains scale by 2 pi / gear^2; pos_gain [(turn/s)/turn] does not.
+std::optional<OdriveGains> odrive_gains_of(const DriveControl& c, double gear_ratio) {
+  if (c.kd_nm_s_per_rad <= 0.0) return std::nullopt;  // the drive's own tuning (config.cpp checks kp too)
+  const double per_motor = 2.0 * std::numbers::pi / (gear_ratio * gear_ratio);
+  OdriveGains g;
+  g.pos_gain = c.mode == CommandMode::kPosition ? static_cast<float>(c.kp_nm_per_rad / c.kd_nm_s_per_rad) : 0.0F;
+  g.vel_gain = static_cast<float>(c.kd_nm_s_per_rad * per_motor);
+  g.vel_integrator_gain = static_cast<float>(c.ki_nm_per_rad * per_motor);
+  return g;
+}
+
+// Gains all 0 leave the axis's own; else they map onto the cascade (odrive_gains_of). In position
+// mode the feedforwards travel as int16 x 0.001 (Set_Input_Pos), so the joint's limits must fit.
+std::vector<ControlProblem> check_odrive_control(const DriveSpec& spec, const JointBounds& bounds) {
+  const DriveControl& c = spec.control;
+  if (c.mode == CommandMode::kTorque) return {};
+  std::vector<ControlProblem> out;
+  const bool given = c.kp_nm_per_rad != 0.0 || c.kd_nm_s_per_rad != 0.0 || c.ki_nm_per_rad != 0.0;
+  if (given && !(c.kd_nm_s_per_rad > 0.0)) {
+    out.push_back({"kd", "required > 0 with kp or ki on an ODrive (vel_gain = kd, pos_gain = kp / kd), or all 0 "
+                         "to keep the axis's own gains"});
+  }
+  if (given && c.mode == CommandMode::kPosition && !(c.kp_nm_per_rad > 0.0)) {
+    out.push_back({"kp", "required > 0 with kd on a drive_position ODrive joint (pos_gain = kp / kd)"});
+  }
+  if (c.mode == CommandMode::kVelocity && c.kp_nm_per_rad != 0.0) {
+    out.push_back({"kp", "must be 0 for a drive_velocity joint: VELOCITY_CONTROL has no position gain"});
+  }
+  if (c.mode == CommandMode::kPosition) {
+    const double g = spec.settings.gear_ratio;
+    const double field = 32.767;  // int16 x 0.001
+    if (bounds.torque_limit_nm / g > field) {
+      out.push_back({"torque_limit", shown(bounds.torque_limit_nm) + " N m is " + shown(bounds.torque_limit_nm / g) +
+                                         " N m at the motor, beyond Set_Input_Pos's Torque_FF (int16 x 0.001 N m: " +
+                                         "at most 32.767 N m)"});
+    }
+    const double turns_s = bounds.velocity_limit_rad_s * g / (2.0 * std::numbers::pi);
+    if (turns_s > field) {
+      out.push_back({"velocity_limit", shown(bounds.velocity_limit_rad_s) + " rad/s is " + shown(turns_s) +
+                                           " turn/s at the motor, beyond Set_Input_Pos's Vel_FF (int16 x 0.001 " +
+                                           "turn/s: at most 32.767 turn/s)"});
+    }
+  }
+  return out;
+}
+
 std::unique_ptr<Drive> make_odrive(const DriveSpec& spec) {
   OdriveDriveParams p;
   p.node_id = spec.node_id;
   p.gear_ratio = spec.settings.gear_ratio;
-  p.mode = OdriveCommandMode::kTorque;
+  p.mode = odrive_mode_of(spec.control.mode);
+  p.gains = odrive_gains_of(spec.control, spec.settings.gear_ratio);
   p.watchdog_timeout_ms = spec.settings.timeout_ms;
   p.watchdog_endpoints = watchdog_endpoints_of(spec.settings);
   return std::make_unique<OdriveDrive>(p);
 }
 
-// --- CiA 402 over CANopen: cyclic synchronous torque, set up over SDO, RPDOs latched on SYNC ---
+// --- CiA 402 over CANopen: cyclic synchronous torque, position or velocity, set up over SDO,
+// RPDOs latched on SYNC; the drive's own tuning is never touched --------------------------------
+
+cia402::Mode cia402_mode_of(CommandMode mode) noexcept {
+  switch (mode) {
+    case CommandMode::kPosition: return cia402::Mode::kCyclicSyncPosition;
+    case CommandMode::kVelocity: return cia402::Mode::kCyclicSyncVelocity;
+    case CommandMode::kTorque: break;
+  }
+  return cia402::Mode::kCyclicSyncTorque;
+}
 
 std::unique_ptr<Drive> make_cia402(const DriveSpec& spec) {
   Cia402DriveParams p;
   p.node_id = static_cast<std::uint8_t>(spec.node_id);
-  p.mode = cia402::Mode::kCyclicSyncTorque;
+  p.mode = cia402_mode_of(spec.control.mode);
+  p.rpdos = feedforward_rpdos(p.mode);
   p.scaling.increments_per_rev = spec.settings.increments_per_rev;
   p.scaling.gear_ratio = spec.settings.gear_ratio;
   p.scaling.rated_torque_nm = spec.settings.rated_torque_nm;
@@ -89,6 +202,18 @@ std::unique_ptr<Drive> make_cia402(const DriveSpec& spec) {
   p.master_node_id = spec.master_node_id;
   p.consumer_timeout_ms = static_cast<std::uint16_t>(spec.settings.timeout_ms);  // the schema allows 1..60000
   return std::make_unique<Cia402Drive>(p);
+}
+
+// A CiA 402 drive keeps its own position and velocity tuning: nothing of it is set over CAN.
+std::vector<ControlProblem> check_cia402_control(const DriveSpec& spec, const JointBounds&) {
+  const DriveControl& c = spec.control;
+  std::vector<ControlProblem> out;
+  const char* why = "must be 0 (or left out) for a cia402 joint: the drive keeps its own tuning, which servoloop "
+                    "does not set over CAN";
+  if (c.kp_nm_per_rad != 0.0) out.push_back({"kp", why});
+  if (c.kd_nm_s_per_rad != 0.0) out.push_back({"kd", why});
+  if (c.ki_nm_per_rad != 0.0) out.push_back({"ki", why});
+  return out;
 }
 
 WatchdogCheck set_up_cia402(can::Bus& bus, const Drive& drive, const FrameSink& others) {
@@ -125,18 +250,21 @@ constexpr std::array kProtocols{
                  .models = mit::known_models,
                  .drive_keys = kMitDriveKeys,
                  .reactions = kMitReactions,
-                 .make_drive = make_mit},
+                 .make_drive = make_mit,
+                 .impedance = true,
+                 .check_control = check_mit_control},
     ProtocolInfo{.name = OdriveDrive::kProtocol,
-                 .doc = "ODrive CANSimple 0.6, torque control",
+                 .doc = "ODrive CANSimple 0.6: torque, velocity or position control (PASSTHROUGH input)",
                  .node_id_min = 0,
                  .node_id_max = 62,  // 63 is the broadcast id
                  .models = no_models,
                  .drive_keys = kOdriveDriveKeys,
                  .reactions = kOdriveReactions,
                  .make_drive = make_odrive,
-                 .set_up = set_up_odrive},
+                 .set_up = set_up_odrive,
+                 .check_control = check_odrive_control},
     ProtocolInfo{.name = Cia402Drive::kProtocol,
-                 .doc = "CiA 402 over CANopen, cyclic synchronous torque (mode 10), RPDO then SYNC",
+                 .doc = "CiA 402 over CANopen: cyclic synchronous torque, velocity or position (6060h = 10, 9, 8), RPDO then SYNC",
                  .node_id_min = 1,
                  .node_id_max = 127,
                  .models = no_models,
@@ -145,7 +273,8 @@ constexpr std::array kProtocols{
                  .needs_heartbeat = true,
                  .reactions = kCia402Reactions,
                  .make_drive = make_cia402,
-                 .set_up = set_up_cia402},
+                 .set_up = set_up_cia402,
+                 .check_control = check_cia402_control},
 };
 
 constexpr std::array<std::string_view, kProtocols.size()> kNames = [] {
@@ -164,6 +293,13 @@ bool detail::version_text(std::string_view text) noexcept { return version_parts
 
 bool ProtocolInfo::can_react(FaultReaction reaction) const noexcept {
   return std::find(reactions.begin(), reactions.end(), reaction) != reactions.end();
+}
+
+bool ProtocolInfo::can_react(FaultReaction reaction, CommandMode mode) const noexcept {
+  if (impedance || mode == CommandMode::kTorque) return can_react(reaction);
+  if (reaction == FaultReaction::kZeroTorque) return false;
+  if (reaction == FaultReaction::kHold) return mode == CommandMode::kPosition;
+  return can_react(reaction);
 }
 
 std::string ProtocolInfo::node_id_range() const {

@@ -106,6 +106,7 @@ ControlLoop::ControlLoop(LoopParams params, std::vector<can::Bus*> buses, std::v
   needs_enable_.assign(n, false);
   reacting_.assign(n, false);
   hold_position_.assign(n, 0.0);
+  integrated_position_.assign(n, 0.0);
   recovery_count_.assign(n, 0);
   bus_status_.resize(buses_.size());
   wire_windows_.resize(buses_.size());
@@ -121,6 +122,7 @@ void ControlLoop::reset_controllers() noexcept {
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     const drivers::Drive& d = *joints_[i].drive;
     if (shapers_[i]) shapers_[i]->reset(d.state().position_rad);
+    integrated_position_[i] = d.state().position_rad;
     if (joints_[i].estimator != nullptr) {
       joints_[i].estimator->reset(d.state().position_rad);
       estimated_count_[i] = d.feedback_count();
@@ -164,6 +166,23 @@ void ControlLoop::shape_setpoints() noexcept {
   }
 }
 
+// A velocity-mode joint without a shaper follows the client's velocity; the position it is
+// supervised against moves with it (the client's position is not used).
+void ControlLoop::integrate_velocity_setpoints() noexcept {
+  const double dt_s = 1.0 / params_.rate_hz;
+  for (std::size_t i = 0; i < joints_.size(); ++i) {
+    if (joints_[i].mode != CommandMode::kVelocity || shapers_[i]) continue;
+    Setpoint& sp = current_setpoints_.joints[i];
+    if (std::isfinite(sp.velocity_rad_s)) integrated_position_[i] += sp.velocity_rad_s * dt_s;
+    sp.position_rad = integrated_position_[i];
+    sp.acceleration_rad_s2 = 0.0;
+  }
+}
+
+JointCommand ControlLoop::resting_command(std::size_t i) const noexcept {
+  return drivers::resting_command(*joints_[i].drive);
+}
+
 void ControlLoop::arm() noexcept {
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     observations_[i].feedback_count = joints_[i].drive->feedback_count();
@@ -185,7 +204,9 @@ void ControlLoop::start_reactions() noexcept {
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     reaction_cycles_[i] = 0;
     rest_count_[i] = 0;
-    hold_position_[i] = controller_state(i).position_rad;
+    hold_position_[i] = joints_[i].drive->command_mode() == CommandMode::kPosition
+                            ? joints_[i].drive->state().position_rad
+                            : controller_state(i).position_rad;
   }
 }
 
@@ -196,23 +217,30 @@ void ControlLoop::start_reactions() noexcept {
 void ControlLoop::reaction_output(std::size_t i) noexcept {
   using drivers::FaultReaction;
   JointCommand& c = commands_[i];
-  c = JointCommand{};
+  c = resting_command(i);
   outputs_[i] = Output::kCommand;
   const LoopJoint& j = joints_[i];
   const JointReaction& r = j.reaction;
+  const bool follows_target = j.drive->command_mode() != CommandMode::kTorque;
   // A velocity older than a few cycles is no ground for a torque: it would keep pushing.
   const bool fresh = supervisor_.feedback_age(i) <= 2;
   switch (r.kind) {
     case FaultReaction::kDisable: outputs_[i] = Output::kDisable; break;
-    case FaultReaction::kZeroTorque: break;
+    case FaultReaction::kZeroTorque:
+      // A drive following a target cannot be told zero torque (the config refuses it): it coasts disabled.
+      if (follows_target) outputs_[i] = Output::kDisable;
+      break;
     case FaultReaction::kQuickStop: outputs_[i] = Output::kQuickStop; break;
     case FaultReaction::kHold:
+      if (j.drive->command_mode() == CommandMode::kVelocity) break;  // refused by the config: it stands
       c.position_rad = hold_position_[i];
       c.kp_nm_per_rad = r.hold_kp_nm_per_rad;
       c.kd_nm_s_per_rad = r.hold_kd_nm_s_per_rad;
       break;
     case FaultReaction::kDamp:
-      if (j.drive->drive_side_gains()) {
+      if (follows_target) {
+        // The resting command: the drive's own velocity loop brakes the joint to a stand.
+      } else if (j.drive->drive_side_gains()) {
         c.kd_nm_s_per_rad = r.damping_nm_s_per_rad;
       } else if (fresh) {
         c.torque_nm = clamp_torque(-r.damping_nm_s_per_rad * controller_state(i).velocity_rad_s, j.torque_limit_nm);
@@ -269,7 +297,7 @@ void ControlLoop::begin_recovery() noexcept {
 void ControlLoop::recover() noexcept {
   bool done = recovery_cycle_ > 0;
   for (std::size_t i = 0; i < joints_.size(); ++i) {
-    commands_[i] = JointCommand{};
+    commands_[i] = resting_command(i);
     const bool round = recovery_cycle_ % params_.enable_round_cycles == 0;
     outputs_[i] = needs_enable_[i] && round ? Output::kEnable : Output::kCommand;
     // A drive still enabled keeps braking (or holding) as its reaction says, not zero torque.
@@ -310,6 +338,7 @@ void ControlLoop::hold_where_joints_are() noexcept {
   for (std::size_t i = 0; i < joints_.size(); ++i) {
     hold_table_.joints[i] = Setpoint{};
     hold_table_.joints[i].position_rad = controller_state(i).position_rad;
+    integrated_position_[i] = hold_table_.joints[i].position_rad;
   }
   hold_version_ = setpoints_.version();
   holding_ = true;
@@ -371,7 +400,7 @@ void ControlLoop::compute_commands() noexcept {
   if (state_ == LoopState::kFault) return react();
   if (state_ == LoopState::kRecovering) return recover();
   for (std::size_t i = 0; i < joints_.size(); ++i) {
-    commands_[i] = JointCommand{};  // zero torque unless running
+    commands_[i] = resting_command(i);  // nothing asked unless running
     outputs_[i] = Output::kCommand;
   }
   if (state_ != LoopState::kRunning) return;
@@ -382,6 +411,7 @@ void ControlLoop::compute_commands() noexcept {
     current_setpoints_ = setpoints_.load();
   }
   shape_setpoints();
+  integrate_velocity_setpoints();
   for (auto& g : groups_) {
     const std::size_t n = g.joints.size();
     for (std::size_t k = 0; k < n; ++k) {
@@ -409,7 +439,7 @@ std::size_t ControlLoop::encode_output(std::size_t i, std::span<can::Frame> out)
     case Output::kDisable: return d.encode_disable(out);
     case Output::kQuickStop:
       if (const std::size_t n = d.encode_quick_stop(out); n > 0) return n;
-      return d.encode_command(JointCommand{}, out);  // a drive without one gets zero torque
+      return d.encode_command(resting_command(i), out);  // a drive without one gets the resting command
     case Output::kCommand: break;
   }
   return d.encode_command(commands_[i], out);

@@ -1089,7 +1089,7 @@ class ControllerConfig:
     @property
     def type(self) -> str:
         """
-        'pid', 'state_feedback', 'lqr', 'place', 'computed_torque' or 'gravity_pd'
+        'pid', 'state_feedback', 'lqr', 'place', 'computed_torque', 'gravity_pd', 'drive_position' or 'drive_velocity'
         """
 class JointConfig:
     """

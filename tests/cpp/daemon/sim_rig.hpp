@@ -41,6 +41,8 @@
 #include "servoloop/drivers/mit_codec.hpp"
 #include "servoloop/drivers/odrive_codec.hpp"
 #include "servoloop/rt/control_loop.hpp"
+#include "servoloop/sim/mit_spec.hpp"
+#include "servoloop/sim/robot_plant.hpp"
 #include "servoloop/sim/sim_config.hpp"
 #include "servoloop/sim/sim_runner.hpp"
 
@@ -197,12 +199,38 @@ class SimRig {
     }
   }
 
+  /// A rigid-body robot (servoloop-sim --robot) on `interface`: one plant integrating `model`
+  /// whose moving joints are MIT drives of `drive_model` with node ids `ids`, in coordinate order.
+  struct Robot {
+    std::string interface;
+    dynamics::Model model;
+    double viscous_nm_s_per_rad = 0.0;
+    std::string drive_model = "AK80-6";
+    std::vector<std::uint32_t> ids;
+    Eigen::VectorXd position{};  ///< at rest here when the daemon opens the bus; empty = zeros
+  };
+  SimRig(const std::vector<std::string>& specs, Robot robot) : SimRig(specs) { robots_.push_back(std::move(robot)); }
+
   /// A Runtime bus factory opening SimBuses with the simulated drives of this rig's specs.
   daemon::BusFactory factory() {
     return [this](const daemon::BusConfig& b) -> std::unique_ptr<can::Bus> {
       auto bus = std::make_unique<SimBus>(b.interface, b.fd);
       for (const auto& spec : specs_) {
         if (spec.bus == b.interface) bus->runner().add(sim::make_simulated_drive(spec));
+      }
+      for (const Robot& robot : robots_) {
+        if (robot.interface != b.interface) continue;
+        auto& plant = bus->runner().add_plant(
+            std::make_unique<sim::RobotPlant>(robot.model, Eigen::VectorXd::Constant(1, robot.viscous_nm_s_per_rad),
+                                              robot.position));
+        for (std::size_t j = 0; j < robot.ids.size(); ++j) {
+          sim::MotorSpec m;
+          m.protocol = "mit";
+          m.bus = robot.interface;
+          m.node_id = robot.ids[j];
+          m.model = robot.drive_model;
+          bus->runner().add(sim::make_simulated_mit_drive(m, plant, j));
+        }
       }
       bus->power_up();
       buses_.emplace_back(b.name, bus.get());
@@ -238,6 +266,7 @@ class SimRig {
 
  private:
   std::vector<sim::MotorSpec> specs_;
+  std::vector<Robot> robots_;
   std::vector<std::pair<std::string, SimBus*>> buses_;
 };
 
@@ -250,6 +279,8 @@ struct LockstepDaemon {
 
   LockstepDaemon(std::string_view toml, const std::vector<std::string>& specs)
       : rig(specs), runtime(daemon::parse_config(toml), rig.factory()) {}
+  LockstepDaemon(std::string_view toml, SimRig::Robot robot, const daemon::ParseOptions& options)
+      : rig({}, std::move(robot)), runtime(daemon::parse_config(toml, "<test>", options), rig.factory()) {}
 
   void tick(int cycles = 1) {
     for (int k = 0; k < cycles; ++k) {

@@ -709,8 +709,8 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
     return nullptr;
   };
   // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, dynamics,
-  // fault, trajectory, sim
-  ASSERT_EQ(keys.size(), 6u + 11u + 8u + 3u + 7u + 14u + 9u + 15u + 5u + 2u + 7u + 6u + 10u + 3u + 7u);
+  // drive-side, fault, trajectory, sim
+  ASSERT_EQ(keys.size(), 6u + 11u + 8u + 3u + 7u + 14u + 9u + 15u + 5u + 2u + 7u + 6u + 8u + 10u + 3u + 7u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

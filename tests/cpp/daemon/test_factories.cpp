@@ -106,7 +106,7 @@ TEST(Factories, OdriveJointsGetATorqueModeAxisWithTheirGearRatio) {
   EXPECT_EQ(od.params().mode, drivers::OdriveCommandMode::kTorque);
   // Enable selects torque control; a 9 N m joint torque is 1 N m at the motor.
   std::array<can::Frame, 3> f{};
-  ASSERT_EQ(drive->encode_enable(f), 3u);
+  ASSERT_EQ(drive->encode_enable(f), 3u) << "Clear_Errors, Set_Controller_Mode, Set_Axis_State";
   const auto mode = drivers::odrive::decode(f[1]);
   ASSERT_TRUE(mode.has_value());
   const auto* scm = std::get_if<drivers::odrive::SetControllerMode>(&mode->message);

@@ -593,7 +593,8 @@ std::string toml_value(Mutator& m, const std::vector<std::string>& lines) {
       "'''multi", "\"\"\"multi", "\"\"\"a\"\"\"", "[]", "[1, 2]", "[2, 1]", "[1, \"a\"]", "[[1, 2], [3, 4]]",
       "[1.0, inf]", "[nan, 1]", "[-3.0, 3.0, 4.0]", "{}", "{ a = 1 }", "{ type = \"pid\", kp = 1 }",
       "1979-05-27T07:32:00Z", "07:32:00", "1979-05-27", "\"mit\"", "\"cia402\"", "\"odrive\"", "\"pid\"",
-      "\"lqr\"", "\"place\"", "\"state_feedback\"", "\"computed_torque\"", "\"gravity_pd\"", "\"alpha_beta\"",
+      "\"lqr\"", "\"place\"", "\"state_feedback\"", "\"computed_torque\"", "\"gravity_pd\"", "\"drive_position\"",
+      "\"drive_velocity\"", "\"inverse_dynamics\"", "\"alpha_beta\"",
       "\"kalman\"", "\"damp\"", "\"hold\"", "\"quick_stop\"", "\"zero_torque\"", "\"disable\"", "\"can0\"",
       "\"vcan0\"", "\"vcan1\"", "\"AK80-6\"", "\"AK80-9\"", "\"/tmp/x.csv\"", "\"a\\u0000b\""};
   switch (m.pick(6)) {

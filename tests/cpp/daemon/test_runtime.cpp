@@ -189,6 +189,17 @@ TEST(Runtime, EnableTimeoutNamesTheSilentJointAndSendsEveryDriveItsDisableFrames
   };
   EXPECT_EQ(enters(1), 1u);
   EXPECT_GE(enters(2), 3u) << "one per 10 ms round for 300 ms";
+  // Meanwhile the drive that answered hears its resting command (zero torque) every round, so
+  // that its own command timeout does not trip while it waits for the others.
+  const std::size_t resting = bus.count_sent([](const can::Frame& f) {
+    if (f.id != 1) return false;
+    for (const MitSpecial s : {MitSpecial::kEnterMotorMode, MitSpecial::kExitMotorMode, MitSpecial::kSetZero}) {
+      if (wire::is_mit_special(f, 1, s)) return false;
+    }
+    const auto c = drivers::mit::decode_command(*drivers::mit::model_limits("AK80-6"), f.payload());
+    return c && c->kp_nm_per_rad == 0.0 && c->kd_nm_s_per_rad == 0.0 && std::fabs(c->torque_nm) < 0.01;
+  });
+  EXPECT_GE(resting, 3u) << "one per 10 ms round while elbow is waited for";
   // Then every drive, the one that answered included, is sent its disable frames, exactly once.
   auto exits = [&](std::uint32_t node) {
     return bus.count_sent([node](const can::Frame& f) { return wire::is_mit_special(f, node, MitSpecial::kExitMotorMode); });

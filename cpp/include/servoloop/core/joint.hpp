@@ -3,8 +3,10 @@
 // controller wants it to do (Setpoint), what is sent to the drive (JointCommand), and how many
 // joints and buses one loop carries. Kept in core so that the math areas (control, dynamics) do
 // not depend on the drivers, nor the drivers on the controllers.
+#include <array>
 #include <cstddef>
 #include <cstdint>
+#include <string_view>
 
 namespace servoloop {
 
@@ -32,6 +34,17 @@ struct JointCommand {
   double kd_nm_s_per_rad = 0.0; ///< drive-side damping [N m s/rad]
   double torque_nm = 0.0;       ///< feedforward / torque command [N m]
 };
+
+/// What a drive's own control loop follows, chosen by the joint's controller: torque from the host
+/// (every controller but drive_position / drive_velocity), or a position or velocity target that the
+/// drive's cascade closes at its own rate, with the host's feedforward (docs/control-modes.md).
+enum class CommandMode : std::uint8_t {
+  kTorque,    ///< ODrive TORQUE_CONTROL, CiA 402 cyclic synchronous torque; MIT kp = kd = 0
+  kPosition,  ///< ODrive POSITION_CONTROL, CiA 402 cyclic synchronous position; MIT p_des with kp, kd
+  kVelocity,  ///< ODrive VELOCITY_CONTROL, CiA 402 cyclic synchronous velocity; MIT v_des with kd
+};
+/// Spelling of each CommandMode in status and docs, indexed by its value.
+inline constexpr std::array<std::string_view, 3> kCommandModeNames{"torque", "position", "velocity"};
 
 /// Desired motion of one joint at the current instant.
 struct Setpoint {

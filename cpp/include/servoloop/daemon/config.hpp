@@ -16,6 +16,7 @@
 #include <string_view>
 #include <vector>
 
+#include "servoloop/control/drive_side_controller.hpp"
 #include "servoloop/control/pid_controller.hpp"
 #include "servoloop/control/trajectory.hpp"
 #include "servoloop/core/describe.hpp"
@@ -25,7 +26,16 @@ namespace servoloop::daemon {
 
 /// Controller kind of a joint or group (value of `controller.type`); the index of its row in
 /// the controller table (controller_types()).
-enum class ControllerType : std::uint8_t { kPid, kStateFeedback, kLqr, kPlace, kComputedTorque, kGravityPd };
+enum class ControllerType : std::uint8_t {
+  kPid,
+  kStateFeedback,
+  kLqr,
+  kPlace,
+  kComputedTorque,
+  kGravityPd,
+  kDrivePosition,  ///< the drive closes position (and velocity) itself; the host sends target + feedforward
+  kDriveVelocity,  ///< the drive closes velocity itself
+};
 
 /// Estimator in front of a joint's controller (value of `joints.<name>.observer.type`).
 enum class ObserverType : std::uint8_t { kAlphaBeta, kKalman };
@@ -203,12 +213,22 @@ struct DynamicsControllerConfig {
   std::vector<double> gravity{0.0, 0.0, -9.81};  ///< in the URDF base frame [m/s^2]
 };
 
+/// A drive-side controller (type "drive_position" or "drive_velocity") of N joints: each drive
+/// follows the setpoint with its own loop; the host sends the target, velocity feedforward and a
+/// torque feedforward. Its URDF keys (urdf, urdf_joints, gravity) and the drive-side kp, kd per
+/// joint are in DynamicsControllerConfig (kp [N m/rad], kd [N m s/rad]; empty = 0 each).
+struct DriveSideConfig {
+  control::Feedforward feedforward = control::Feedforward::kNone;
+  std::vector<double> ki;  ///< per joint, the velocity integrator gain (ODrive) [N m/rad]; empty = 0 each
+};
+
 /// `[joints.<name>.controller]` or `[groups.<name>.controller]`.
 struct ControllerConfig {
   ControllerType type = ControllerType::kPid;  ///< which controller runs the joint(s)
   control::PidJointOptions pid;                ///< gains when type == kPid (torque_limit_nm: the joint's)
   StateFeedbackConfig state_feedback;          ///< when type is state_feedback, lqr or place
-  DynamicsControllerConfig dynamics;           ///< when type is computed_torque or gravity_pd
+  DynamicsControllerConfig dynamics;           ///< computed_torque, gravity_pd; drive_*: URDF and kp, kd
+  DriveSideConfig drive_side;                  ///< when type is drive_position or drive_velocity
 };
 
 /// `[joints.<name>.observer]`: position and velocity estimated from the measured position, and
@@ -348,6 +368,8 @@ struct JointConfig {
   std::optional<ObserverConfig> observer;      ///< none = the controller sees the drive's values
   SimConfig sim;                               ///< plant of the simulated drive (--simulate only)
   std::string group;                           ///< the group whose controller runs it; empty = own
+  /// The mode and drive-side gains its controller (own or group's) gives its drive.
+  drivers::DriveControl drive_control;
 };
 
 /// `[groups.<name>]`: one controller for several joints (state feedback across joints).

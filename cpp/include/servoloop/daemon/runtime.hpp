@@ -16,6 +16,7 @@
 #include "servoloop/control/controller.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/daemon/crash_guard.hpp"
+#include "servoloop/daemon/frame_tap.hpp"
 #include "servoloop/drivers/drive.hpp"
 #include "servoloop/rt/control_loop.hpp"
 #include "servoloop/rt/stall_detector.hpp"
@@ -90,7 +91,7 @@ class Runtime {
   /// The reopener of bus i (attempts, last failure) for status reports.
   const can::BusReopener& reopener(std::size_t i) const noexcept { return reopeners_[i]; }
   /// Bus i (its counters() may make a syscall: not for the loop thread).
-  const can::Bus& bus(std::size_t i) const noexcept { return *buses_[i]; }
+  const can::Bus& bus(std::size_t i) const noexcept { return buses_[i]->inner(); }
   const Config& config() const noexcept { return config_; }
   rt::ControlLoop& loop() noexcept { return *loop_; }
   const RealtimeReport& realtime() const noexcept { return realtime_; }
@@ -102,10 +103,13 @@ class Runtime {
   /// is a CanError from the constructor instead. Empty with a BusFactory.
   const std::vector<std::string>& bus_checks() const noexcept { return bus_checks_; }
   bool running() const noexcept { return thread_started_; }
+  /// Every bus's frames, for subscribers that ask for them (off until one does).
+  FrameTap& frame_tap() noexcept { return frame_tap_; }
 
  private:
   static void* thread_main(void* self);
-  /// Every drive's (or, with only_unready, every drive not yet ready's) frames from encode.
+  /// Every drive's frames from encode; with only_unready, the drives that are ready get their
+  /// resting command instead (it feeds their watchdogs).
   void send_to_all(std::size_t (drivers::Drive::*encode)(std::span<can::Frame>) noexcept, bool only_unready = false);
   /// Run each protocol's node set-up (CiA 402: PDO mapping, mode, heartbeat over SDO; NMT start).
   void configure_nodes();
@@ -115,7 +119,8 @@ class Runtime {
   rt::LoopBusOptions bus_options(const BusConfig& b);
 
   Config config_;
-  std::vector<std::unique_ptr<can::Bus>> buses_;
+  FrameTap frame_tap_;  // before buses_: each TappedBus refers to it
+  std::vector<std::unique_ptr<TappedBus>> buses_;  // each wraps the bus its factory opened
   std::vector<std::unique_ptr<drivers::Drive>> drives_;
   std::vector<std::unique_ptr<control::Controller>> controllers_;
   std::vector<std::unique_ptr<rt::JointEstimator>> estimators_;  // per joint; nullptr = none

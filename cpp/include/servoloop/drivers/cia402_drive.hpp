@@ -56,6 +56,9 @@ std::string_view abort_option_name(std::int16_t code) noexcept;
 
 /// RPDO1 = controlword 6040h + the mode's target (607Ah, 60FFh or 6071h).
 std::vector<canopen::PdoConfig> default_rpdos(cia402::Mode mode);
+/// default_rpdos(mode), and for CSP an RPDO2 of velocity offset 60B1h + torque offset 60B2h, for
+/// CSV one of 60B2h: the host's feedforward reaches the drive's cascade.
+std::vector<canopen::PdoConfig> feedforward_rpdos(cia402::Mode mode);
 /// TPDO1 = statusword 6041h + position actual 6064h; TPDO2 = velocity actual 606Ch + torque actual 6077h.
 std::vector<canopen::PdoConfig> default_tpdos();
 
@@ -104,6 +107,8 @@ class Cia402Drive final : public Drive {
   /// Operation Enabled, or when a used field is NaN/inf, the target holds instead.
   std::size_t encode_command(const JointCommand& cmd, std::span<can::Frame> out) noexcept override;
   std::size_t max_frames_per_call() const noexcept override { return params_.rpdos.size(); }
+  /// The mode of operation (CSP: position, CSV: velocity, CST: torque).
+  CommandMode command_mode() const noexcept override;
   /// RPDOs with the CiA 402 "Quick stop" controlword (0x0002: bit 1 set, bit 2 clear) and a holding
   /// target; latched at the next SYNC. From Operation Enabled the drive brakes on its quick stop
   /// deceleration (6085h) and then follows 605Ah (by default: Switch on disabled).

@@ -45,6 +45,17 @@ enum class FaultReaction : std::uint8_t {
 inline constexpr std::array<std::string_view, 5> kFaultReactionNames{"damp", "quick_stop", "hold", "zero_torque",
                                                                     "disable"};
 
+/// Drive-side control of one joint: the mode its drive runs in and the gains it is given, joint
+/// side. A drive whose protocol carries gains in every frame (MIT) gets them from each command; an
+/// ODrive is given them at enable (pos_gain = kp / kd, vel_gain = kd, vel_integrator_gain = ki,
+/// converted to motor turns); 0 for kp and kd leaves the drive's own tuning (always for CiA 402).
+struct DriveControl {
+  CommandMode mode = CommandMode::kTorque;
+  double kp_nm_per_rad = 0.0;    ///< stiffness [N m/rad]
+  double kd_nm_s_per_rad = 0.0;  ///< damping, the velocity loop's gain [N m s/rad]
+  double ki_nm_per_rad = 0.0;    ///< the velocity loop's integrator gain (ODrive) [N m/rad]
+};
+
 class Drive {
  public:
   virtual ~Drive() = default;
@@ -91,6 +102,10 @@ class Drive {
   /// MIT mode): damping and holding need no host feedback.
   virtual bool drive_side_gains() const noexcept { return false; }
 
+  /// What encode_command's target is (a drive with drive_side_gains() honours every field and
+  /// keeps kTorque): the loop's resting and fault-reaction commands depend on it.
+  virtual CommandMode command_mode() const noexcept { return CommandMode::kTorque; }
+
   /// Frames that start the drive's own quick stop (decelerate, then disable); 0 = it has none.
   virtual std::size_t encode_quick_stop(std::span<can::Frame> out) noexcept {
     (void)out;
@@ -104,5 +119,14 @@ class Drive {
   /// planner's input, can/bus_load.hpp; set-up time).
   virtual std::vector<can::PlannedFrame> planned_frames() const = 0;
 };
+
+/// The command that asks nothing of a drive: zero torque; a drive following a position target is
+/// sent where it is measured (it stands, braking with its own loop, instead of seeking 0); a
+/// velocity-mode drive zero velocity.
+inline JointCommand resting_command(const Drive& d) noexcept {
+  JointCommand c{};
+  if (d.command_mode() == CommandMode::kPosition) c.position_rad = d.state().position_rad;
+  return c;
+}
 
 }  // namespace servoloop::drivers

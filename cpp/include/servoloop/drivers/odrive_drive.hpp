@@ -12,6 +12,7 @@
 // docs/protocols/odrive.md.
 #include <cstddef>
 #include <cstdint>
+#include <optional>
 #include <span>
 #include <string_view>
 
@@ -28,11 +29,21 @@ enum class OdriveCommandMode : std::uint8_t {
   kPosition,  ///< POSITION_CONTROL, Set_Input_Pos(position_rad, velocity and torque feedforward)
 };
 
+/// Controller gains an axis is given at enable (Set_Pos_Gain, Set_Vel_Gains), motor side as the
+/// firmware's controller.config has them.
+struct OdriveGains {
+  float pos_gain = 0.0F;             ///< [(turn/s)/turn]; sent in position mode only
+  float vel_gain = 0.0F;             ///< [N m/(turn/s)]
+  float vel_integrator_gain = 0.0F;  ///< [N m/turn]
+};
+
 /// Fixed parameters of one ODrive axis.
 struct OdriveDriveParams {
   std::uint32_t node_id = 0;                          ///< CANSimple node id (0..62; 63 is broadcast)
   double gear_ratio = 1.0;                            ///< motor turns per joint turn (finite, > 0)
   OdriveCommandMode mode = OdriveCommandMode::kTorque;  ///< control mode encode_enable selects
+  /// Gains encode_enable sends before closing the loop; none = the drive's own configuration.
+  std::optional<OdriveGains> gains{};
   /// Axis watchdog timeout set at set-up [ms] (1..60000; DriveSettings::timeout_ms).
   std::uint32_t watchdog_timeout_ms = 50;
   /// Endpoint ids of watchdog_timeout / enable_watchdog and the firmware version they belong to.
@@ -67,7 +78,8 @@ class OdriveDrive final : public Drive {
 
   /// Idempotent rounds. The first call after construction, encode_disable or encode_estop sends
   /// three frames: Clear_Errors, Set_Controller_Mode(mode, PASSTHROUGH), Set_Axis_State
-  /// CLOSED_LOOP_CONTROL. Later calls while not ready() send one remote Heartbeat request, and
+  /// CLOSED_LOOP_CONTROL; with gains, Set_Pos_Gain (position mode) and Set_Vel_Gains go before
+  /// the last. Later calls while not ready() send one remote Heartbeat request, and
   /// the three frames again only when a heartbeat after the enable shows IDLE with an axis error,
   /// or after kEnableRetryRounds rounds without ready(). Nothing once ready(), or when out holds
   /// fewer than three frames.
@@ -82,7 +94,12 @@ class OdriveDrive final : public Drive {
   /// One frame in the configured mode; NaN/inf gives zero torque (torque, velocity mode) or a
   /// hold at the last measured position (position mode).
   std::size_t encode_command(const JointCommand& cmd, std::span<can::Frame> out) noexcept override;
-  std::size_t max_frames_per_call() const noexcept override { return 3; }
+  std::size_t max_frames_per_call() const noexcept override { return enable_frame_count(); }
+  /// Frames encode_enable sends (it sends none into a shorter span): Clear_Errors,
+  /// Set_Controller_Mode, the gains when the config sets them, Set_Axis_State.
+  std::size_t enable_frame_count() const noexcept;
+  /// The configured mode (torque, velocity or position target).
+  CommandMode command_mode() const noexcept override;
 
   /// One frame: Estop (the axis disarms with ESTOP_REQUESTED until errors are cleared); the next
   /// encode_enable starts over.

@@ -12,6 +12,7 @@
 #include <span>
 #include <string>
 #include <string_view>
+#include <vector>
 
 #include "servoloop/can/bus.hpp"
 #include "servoloop/core/describe.hpp"
@@ -79,12 +80,26 @@ struct DriveSpec {
   std::string_view model;      ///< as written; a protocol with models checks it
   DriveSettings settings;
   std::uint8_t master_node_id = 127;  ///< node id of the daemon's own heartbeat (CANopen consumer 1016h)
+  DriveControl control;               ///< the mode and drive-side gains its controller asks for
 };
 
 /// What a protocol's set-up established about the drive's own command timeout.
 struct WatchdogCheck {
   bool confirmed = false;  ///< the timeout was set on the drive and read back
   std::string detail;      ///< what was read back, or why it could not be confirmed
+};
+
+/// A joint's own bounds, which decide whether its commands fit the protocol's fields.
+struct JointBounds {
+  double torque_limit_nm = 0.0;       ///< [N m]
+  double velocity_limit_rad_s = 0.0;  ///< [rad/s]
+};
+
+/// Something a joint's drive-side control asks that its drive cannot carry: the key at fault
+/// (a controller key "kp", "kd", "ki", or a joint key "torque_limit", "velocity_limit") and why.
+struct ControlProblem {
+  std::string key;
+  std::string message;
 };
 
 /// Frames read while a set-up hook waits for its own answers: other drives' feedback.
@@ -114,8 +129,18 @@ struct ProtocolInfo {
   /// naming the node when the node does not answer. nullptr = nothing can be set over CAN: the
   /// drive's timeout is what the config states (drive.timeout_ms).
   WatchdogCheck (*set_up)(can::Bus& bus, const Drive& drive, const FrameSink& others) = nullptr;
+  /// Its drives honour every command field in every frame (MIT impedance): the mode is what the
+  /// host puts in the frame, not a setting of the drive.
+  bool impedance = false;
+  /// Checks spec.control (mode, gains) against what the protocol's frames and drives can carry
+  /// for a joint within `bounds` (gain ranges, feedforward fields); empty = all of it fits.
+  std::vector<ControlProblem> (*check_control)(const DriveSpec& spec, const JointBounds& bounds) = nullptr;
   /// True when `reaction` is among reactions.
   bool can_react(FaultReaction reaction) const noexcept;
+  /// True when its drives can carry out `reaction` in `mode`. A drive following a position or
+  /// velocity target cannot be told zero torque (disable coasts it instead); holding needs a
+  /// position target (a position-mode drive holds with its own gains).
+  bool can_react(FaultReaction reaction, CommandMode mode) const noexcept;
 
   /// True when the row reads DriveSettings key `key`.
   bool reads_drive_key(std::string_view key) const noexcept;

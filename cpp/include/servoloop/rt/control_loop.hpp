@@ -52,6 +52,10 @@ struct LoopJoint {
   /// position and velocity instead of the drive's; it is fed each new measured position.
   JointEstimator* estimator = nullptr;
   JointReaction reaction;  ///< what it does while a fault is latched
+  /// What its controller has the drive follow. kVelocity without setpoint_limits: the setpoint's
+  /// position is the integral of its velocity from where the joint was when control (re)started,
+  /// so the following error means something.
+  CommandMode mode = CommandMode::kTorque;
 };
 
 /// A controller and the joints (indices into the loop's joints) it drives, in its order.
@@ -216,6 +220,8 @@ class ControlLoop {
   void recover() noexcept;
   bool drive_up(std::size_t joint) const noexcept;
   void hold_where_joints_are() noexcept;
+  JointCommand resting_command(std::size_t joint) const noexcept;
+  void integrate_velocity_setpoints() noexcept;
 
   /// What a joint's frames are this cycle.
   enum class Output : std::uint8_t { kCommand, kEnable, kDisable, kQuickStop };
@@ -261,6 +267,7 @@ class ControlLoop {
   std::vector<std::uint32_t> reaction_cycles_, rest_count_;
   std::vector<bool> disabled_, needs_enable_, reacting_;  // reacting_: enabled at the reset, still braking
   std::vector<double> hold_position_;
+  std::vector<double> integrated_position_;  // per joint: kVelocity joints' integrated setpoint [rad]
   std::vector<std::uint64_t> recovery_count_;
   std::uint32_t recovery_cycle_ = 0;
   std::uint64_t recoveries_ = 0, recovery_failures_ = 0, stop_frames_refused_ = 0;

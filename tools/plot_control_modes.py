@@ -1,0 +1,84 @@
+#!/usr/bin/env python3
+"""Writes docs/img/control_modes_planar2.png: the planar2 arm's jerk-limited lift under host torque
+PID and under drive_position with no, gravity and inverse-dynamics feedforward, from the lockstep
+test that checks them (DriveModes.ArmTracksAJerkLimitedLiftBetterWithInverseDynamicsFeedforward
+in test_daemon, which writes each run's samples when SERVOLOOP_TRACE_DIR is set).
+
+    python tools/plot_control_modes.py [--test-binary build/dev/tests/cpp/test_daemon]
+                                       [--out docs/img/control_modes_planar2.png]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+REPO = pathlib.Path(__file__).resolve().parent.parent
+TEST = "DriveModes.ArmTracksAJerkLimitedLiftBetterWithInverseDynamicsFeedforward"
+RUNS = [("host_pid", "host torque PID"), ("none", "drive_position, feedforward none"),
+        ("gravity", "drive_position, gravity"), ("inverse_dynamics", "drive_position, inverse_dynamics")]
+
+
+def default_binary() -> pathlib.Path:
+    for build in ("build/dev", "build/py"):
+        p = REPO / build / "tests" / "cpp" / "test_daemon"
+        if p.exists():
+            return p
+    return REPO / "build/dev/tests/cpp/test_daemon"
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--test-binary", type=pathlib.Path, default=default_binary())
+    ap.add_argument("--out", type=pathlib.Path, default=REPO / "docs" / "img" / "control_modes_planar2.png")
+    args = ap.parse_args()
+    if not args.test_binary.exists():
+        print(f"no test binary at {args.test_binary}: build the C++ tests first (README)", file=sys.stderr)
+        return 2
+    with tempfile.TemporaryDirectory() as tmp:
+        run = subprocess.run([str(args.test_binary), f"--gtest_filter={TEST}"], env={**os.environ, "SERVOLOOP_TRACE_DIR": tmp},
+                             capture_output=True, text=True)
+        print("\n".join(line for line in run.stdout.splitlines() if line.startswith("planar2")))
+        if run.returncode != 0:
+            print(run.stdout[-2000:], run.stderr[-2000:], file=sys.stderr)
+            return 1
+        data = {name: np.genfromtxt(pathlib.Path(tmp) / f"planar2-{name}.csv", delimiter=",", names=True)
+                for name, _ in RUNS}
+    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    ref = data["inverse_dynamics"]
+    for joint, ax in zip(("shoulder", "elbow"), axes[:2]):
+        ax.plot(ref["t_s"], ref[f"{joint}_setpoint"], "k--", lw=1, label="setpoint")
+        for name, label in RUNS:
+            ax.plot(data[name]["t_s"], data[name][f"{joint}_position"], lw=1, label=label)
+        ax.set_ylabel(f"{joint} [rad]")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8, loc="lower right")
+    for name, label in RUNS:
+        d = data[name]
+        err = np.maximum(np.abs(d["shoulder_setpoint"] - d["shoulder_position"]),
+                         np.abs(d["elbow_setpoint"] - d["elbow_position"]))
+        axes[2].semilogy(d["t_s"], np.maximum(err, 1e-5), lw=1, label=f"{label} (max {err.max():.3f} rad)")
+    axes[2].set_ylabel("|setpoint - position| [rad]\n(worse joint)")
+    axes[2].set_xlabel("t [s]")
+    axes[2].legend(fontsize=8)
+    axes[2].grid(alpha=0.3, which="both")
+    fig.suptitle("planar2 arm on AK10-9 actuators: the same kp = 200, kd = 4 in every run (lockstep)")
+    fig.tight_layout()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(args.out, dpi=110)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
