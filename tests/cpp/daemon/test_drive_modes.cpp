@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "alloc_counter.hpp"
 #include "servoloop/core/error.hpp"
 #include "servoloop/daemon/config.hpp"
 #include "servoloop/dynamics/model.hpp"
@@ -357,6 +358,21 @@ Tracking track_lift(const std::string& name, const std::string& controller) {
     t.final_error_rad = std::max(t.final_error_rad, std::fabs(target[j] - d.rig.drive("can0", static_cast<std::uint32_t>(j + 1)).position_rad()));
   }
   return t;
+}
+
+// The assembled daemon's cycles under drive_position with the inverse-dynamics feedforward (an
+// RNEA pass per cycle in the loop) allocate nothing.
+TEST(DriveModes, InverseDynamicsFeedforwardCyclesAllocateNothing) {
+  LockstepDaemon d(arm_config("type = \"drive_position\"\nfeedforward = \"inverse_dynamics\"\nkp = [200.0, 200.0]\n"
+                              "kd = [4.0, 4.0]\n"),
+                   planar2_arm(), daemon::ParseOptions{});
+  d.runtime.enable(kEnableTimeout);
+  ASSERT_EQ(d.runtime.set_setpoint("shoulder", -1.0, 0.0, 0.0), "");
+  d.tick(20);
+  test::AllocationGuard guard;
+  d.tick(500);
+  EXPECT_EQ(guard.count(), 0u);
+  EXPECT_EQ(d.status().fault.reason, rt::FaultReason::kNone);
 }
 
 // Same gains everywhere: the host PID closes them across the bus at 1 kHz; drive_position hands

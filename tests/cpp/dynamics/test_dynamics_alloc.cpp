@@ -6,8 +6,11 @@
 
 #include <array>
 #include <cstdint>
+#include <memory>
+#include <vector>
 
 #include "alloc_counter.hpp"
+#include "servoloop/control/drive_side_controller.hpp"
 #include "eigen_assert_counter.hpp"
 #include "servoloop/dynamics/feedback_linearization.hpp"
 #include "servoloop/dynamics/joint_controllers.hpp"
@@ -48,6 +51,10 @@ TEST(DynamicsAlloc, AlgorithmsAndControllersAllocateNothing) {
   RigidBodyDynamics id(model);
   Vec u(6);
   ComputedTorqueController adapter(model, Vec::Constant(6, 1.0), Vec::Constant(6, 1.0), Vec::Constant(6, 50.0));
+  // drive_position with the inverse-dynamics feedforward, the daemon's drive-side controller.
+  servoloop::control::DriveSideController drive_side(
+      servoloop::CommandMode::kPosition, std::vector<servoloop::control::DriveSideJoint>(6, {100.0, 2.0, 50.0}),
+      servoloop::control::Feedforward::kInverseDynamics, std::make_unique<RigidBodyDynamics>(model));
   std::array<servoloop::JointState, 6> states{};
   std::array<servoloop::Setpoint, 6> setpoints{};
   std::array<servoloop::JointCommand, 6> commands{};
@@ -80,6 +87,8 @@ TEST(DynamicsAlloc, AlgorithmsAndControllersAllocateNothing) {
       sink += pd.update(q, qd, qdd, qd)[0];
       sink += servoloop::control::feedforward(id, q, qd, qdd, u) ? u[0] : 0.0;
       adapter.update(states, setpoints, commands);
+      drive_side.update(states, setpoints, commands);
+      sink += commands[0].torque_nm;
       sink += fl.update(x, v)[0];
     }
   }
