@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cstdio>
 #include <string>
+#include <vector>
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
@@ -139,7 +140,7 @@ void EndpointClient::write_bool(std::uint16_t endpoint_id, bool value, bool conf
   write(sdo_write_bool(endpoint_id, value), endpoint_id, confirmed);
 }
 
-WatchdogCheck set_up_watchdog(EndpointClient& client, const WatchdogEndpoints& endpoints, std::uint32_t timeout_ms) {
+WatchdogCheck set_up_watchdog(EndpointClient& client, const EndpointIds& endpoints, std::uint32_t timeout_ms) {
   const std::string node = "odrive node " + std::to_string(client.node_id());
   const std::string ids = std::to_string(endpoints.watchdog_timeout_id) + "/" + std::to_string(endpoints.enable_watchdog_id);
   const Version v = client.read_version();
@@ -168,6 +169,42 @@ WatchdogCheck set_up_watchdog(EndpointClient& client, const WatchdogEndpoints& e
   }
   return {true, "axis watchdog " + seconds_text(timeout_back) + " enabled, read back (firmware " + to_string(fw) +
                     ", endpoints " + ids + ")"};
+}
+
+std::string set_up_gains(EndpointClient& client, const EndpointIds& endpoints, float pos_gain, float vel_gain,
+                         float vel_integrator_gain, bool position_mode) {
+  const std::string node = "odrive node " + std::to_string(client.node_id());
+  const FirmwareVersion fw = firmware_of(client.read_version());
+  if (fw != endpoints.firmware) {
+    return "controller gains not read back (firmware " + to_string(fw) + ", the gain endpoint ids are those of " +
+           to_string(endpoints.firmware) + "); they are sent at enable";
+  }
+  const bool confirmed_writes = fw >= kFirstFirmwareConfirmingWrites;
+  struct Gain {
+    const char* name;
+    std::uint16_t id;
+    float value;
+  };
+  std::vector<Gain> gains;
+  if (position_mode) gains.push_back({"pos_gain", endpoints.pos_gain_id, pos_gain});
+  gains.push_back({"vel_gain", endpoints.vel_gain_id, vel_gain});
+  gains.push_back({"vel_integrator_gain", endpoints.vel_integrator_gain_id, vel_integrator_gain});
+  std::string out = "controller gains";
+  for (const Gain& g : gains) {
+    client.write_float(g.id, g.value, confirmed_writes);
+    const float back = sdo_float(client.read(g.id));
+    if (!(back == g.value)) {
+      throw ProtocolError(node + ": axis0.controller.config." + g.name + " (endpoint " + std::to_string(g.id) +
+                          ") reads back " + std::to_string(back) + " after writing " + std::to_string(g.value) +
+                          ": the axis would not run the configured drive-side gains");
+    }
+    out += ' ';
+    out += g.name;
+    out += ' ';
+    out += std::to_string(back);
+  }
+  out += " written and read back";
+  return out;
 }
 
 }  // namespace servoloop::drivers::odrive

@@ -90,17 +90,20 @@ std::optional<std::array<std::uint8_t, 3>> version_parts(std::string_view text) 
   return out;
 }
 
-// The config's versions and ids of the flat_endpoints.json the watchdog endpoints come from.
-odrive::WatchdogEndpoints watchdog_endpoints_of(const DriveSettings& s) {
+// The config's versions and ids of the flat_endpoints.json the endpoint ids come from.
+odrive::EndpointIds endpoint_ids_of(const DriveSettings& s) {
   const auto fw = version_parts(s.firmware);
   const auto hw = version_parts(s.hardware);
   if (!fw) throw ConfigError("drive.firmware: '" + s.firmware + "' is not a version A.B.C");
   if (!hw) throw ConfigError("drive.hardware: '" + s.hardware + "' is not a version A.B.C");
-  odrive::WatchdogEndpoints e;
+  odrive::EndpointIds e;
   e.firmware = {(*fw)[0], (*fw)[1], (*fw)[2]};
   e.hardware = {(*hw)[0], (*hw)[1], (*hw)[2]};
   e.watchdog_timeout_id = static_cast<std::uint16_t>(s.watchdog_timeout_endpoint);
   e.enable_watchdog_id = static_cast<std::uint16_t>(s.enable_watchdog_endpoint);
+  e.pos_gain_id = static_cast<std::uint16_t>(s.pos_gain_endpoint);
+  e.vel_gain_id = static_cast<std::uint16_t>(s.vel_gain_endpoint);
+  e.vel_integrator_gain_id = static_cast<std::uint16_t>(s.vel_integrator_gain_endpoint);
   return e;
 }
 
@@ -169,7 +172,7 @@ std::unique_ptr<Drive> make_odrive(const DriveSpec& spec) {
   p.mode = odrive_mode_of(spec.control.mode);
   p.gains = odrive_gains_of(spec.control, spec.settings.gear_ratio);
   p.watchdog_timeout_ms = spec.settings.timeout_ms;
-  p.watchdog_endpoints = watchdog_endpoints_of(spec.settings);
+  p.endpoints = endpoint_ids_of(spec.settings);
   return std::make_unique<OdriveDrive>(p);
 }
 
@@ -225,7 +228,13 @@ WatchdogCheck set_up_cia402(can::Bus& bus, const Drive& drive, const FrameSink& 
 WatchdogCheck set_up_odrive(can::Bus& bus, const Drive& drive, const FrameSink& others) {
   const auto& od = static_cast<const OdriveDrive&>(drive);  // make_odrive made it
   odrive::EndpointClient client(bus, od.params().node_id, {.on_frame = others});
-  return odrive::set_up_watchdog(client, od.params().watchdog_endpoints, od.params().watchdog_timeout_ms);
+  WatchdogCheck check = odrive::set_up_watchdog(client, od.params().endpoints, od.params().watchdog_timeout_ms);
+  if (const auto& gains = od.params().gains) {
+    check.detail += "; ";
+    check.detail += odrive::set_up_gains(client, od.params().endpoints, gains->pos_gain, gains->vel_gain,
+                                         gains->vel_integrator_gain, od.params().mode == OdriveCommandMode::kPosition);
+  }
+  return check;
 }
 
 using enum FaultReaction;
@@ -236,8 +245,9 @@ constexpr std::array kCia402Reactions{kDamp, kQuickStop, kZeroTorque, kDisable};
 std::span<const std::string_view> no_models() noexcept { return {}; }
 
 constexpr std::array<std::string_view, 1> kMitDriveKeys{"timeout_ms"};
-constexpr std::array<std::string_view, 6> kOdriveDriveKeys{
-    "gear_ratio", "timeout_ms", "firmware", "hardware", "watchdog_timeout_endpoint", "enable_watchdog_endpoint"};
+constexpr std::array<std::string_view, 9> kOdriveDriveKeys{
+    "gear_ratio", "timeout_ms", "firmware", "hardware", "watchdog_timeout_endpoint", "enable_watchdog_endpoint",
+    "pos_gain_endpoint", "vel_gain_endpoint", "vel_integrator_gain_endpoint"};
 constexpr std::array<std::string_view, 5> kCia402DriveKeys{"gear_ratio", "increments_per_rev", "rated_torque",
                                                             "heartbeat_ms", "timeout_ms"};
 

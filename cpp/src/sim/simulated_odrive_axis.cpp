@@ -171,10 +171,17 @@ void SimulatedOdriveAxis::act_on(const od::Message& message) noexcept {
 }
 
 bool SimulatedOdriveAxis::serve_sdo(const od::RxSdo& m, can::Frame& out) noexcept {
+  // The endpoints this axis knows, as floats (the watchdog timeout, the controller gains) or the
+  // one bool (enable_watchdog); writes land where the firmware keeps them (live_ for the gains,
+  // as Set_Pos_Gain / Set_Vel_Gains do).
   const auto& ep = params_.endpoints;
-  const bool is_timeout = m.endpoint_id == ep.watchdog_timeout_id;
+  float* value = nullptr;
+  if (m.endpoint_id == ep.watchdog_timeout_id) value = &watchdog_timeout_s_;
+  else if (m.endpoint_id == ep.pos_gain_id) value = &live_.pos_gain;
+  else if (m.endpoint_id == ep.vel_gain_id) value = &live_.vel_gain;
+  else if (m.endpoint_id == ep.vel_integrator_gain_id) value = &live_.vel_integrator_gain;
   const bool is_enable = m.endpoint_id == ep.enable_watchdog_id;
-  if (!is_timeout && !is_enable) {
+  if (value == nullptr && !is_enable) {
     // 0.5's endpoint handler does nothing for an id it does not know ("default: return false");
     // a 0.6 axis is assumed to stay silent too, so the host's read times out naming the id.
     ++counters_.sdo_unknown;
@@ -184,14 +191,14 @@ bool SimulatedOdriveAxis::serve_sdo(const od::RxSdo& m, can::Frame& out) noexcep
   reply.endpoint_id = m.endpoint_id;
   reply.value_length = static_cast<std::uint8_t>(od::kSdoValueBytes);
   if (m.opcode == static_cast<std::uint8_t>(od::SdoOpcode::kWrite)) {
-    const std::size_t need = is_timeout ? 4 : 1;  // float32, bool
+    const std::size_t need = value != nullptr ? 4 : 1;  // float32, bool
     if (m.value_length < need) {
       ++counters_.malformed;
       return false;
     }
-    if (is_timeout) {
+    if (value != nullptr) {
       const float v = od::sdo_float(m.value);
-      if (std::isfinite(v) && v >= 0.0F) watchdog_timeout_s_ = v;
+      if (std::isfinite(v) && v >= 0.0F) *value = v;
     } else {
       enable_watchdog_ = m.value[0] != 0;
     }
@@ -205,8 +212,8 @@ bool SimulatedOdriveAxis::serve_sdo(const od::RxSdo& m, can::Frame& out) noexcep
     ++counters_.unsupported;
     return false;
   }
-  if (is_timeout) {
-    reply.value = od::sdo_write_float(0, watchdog_timeout_s_).value;
+  if (value != nullptr) {
+    reply.value = od::sdo_write_float(0, *value).value;
   } else {
     reply.value = {};
     reply.value[0] = enable_watchdog_ ? 1 : 0;

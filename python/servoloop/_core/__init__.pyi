@@ -892,6 +892,16 @@ class DriveSettings:
     [joints.<name>.drive]: drive units -> joint units (read-only)
     """
     @property
+    def enable_watchdog_endpoint(self) -> int:
+        """
+        ODrive endpoint id of axis0.config.enable_watchdog
+        """
+    @property
+    def firmware(self) -> str:
+        """
+        ODrive firmware the endpoint ids belong to (its flat_endpoints.json); set-up refuses a drive reporting another
+        """
+    @property
     def gear_ratio(self) -> float:
         """
         motor turns per joint turn
@@ -915,6 +925,26 @@ class DriveSettings:
     def timeout_ms(self) -> int:
         """
         the drive's own command timeout: it stops on its own when the daemon falls silent this long. Set on the drive and read back at enable (ODrive axis watchdog, CiA 402 consumer heartbeat 1016h); MIT-mode firmware cannot be set over CAN, so state its CAN timeout here (required for mit)
+        """
+    @property
+    def pos_gain_endpoint(self) -> int:
+        """
+        ODrive endpoint id of axis0.controller.config.pos_gain (drive-side gains are written and read back at set-up)
+        """
+    @property
+    def vel_gain_endpoint(self) -> int:
+        """
+        ODrive endpoint id of axis0.controller.config.vel_gain
+        """
+    @property
+    def vel_integrator_gain_endpoint(self) -> int:
+        """
+        ODrive endpoint id of axis0.controller.config.vel_integrator_gain
+        """
+    @property
+    def watchdog_timeout_endpoint(self) -> int:
+        """
+        ODrive endpoint id of axis0.config.watchdog_timeout
         """
 class ObserverConfig:
     """

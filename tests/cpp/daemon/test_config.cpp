@@ -652,7 +652,8 @@ TEST(ConfigJson, NormalizedDocumentMirrorsTheSchema) {
   EXPECT_TRUE(json.starts_with(R"({"loop":{"rate_hz":1000.0,"priority":80,"cpu":-1,"lock_memory":true,)")) << json;
   EXPECT_NE(json.find(R"("joints":{"shoulder":{"bus":"can0","protocol":"mit","node_id":1,"model":"AK80-6",)"
                       R"("drive":{"gear_ratio":1.0,"increments_per_rev":65536.0,"rated_torque":1.0,"heartbeat_ms":100,"timeout_ms":50,)"
-                      R"("firmware":"0.6.10","hardware":"6.2.0","watchdog_timeout_endpoint":200,"enable_watchdog_endpoint":201},)"
+                      R"("firmware":"0.6.10","hardware":"6.2.0","watchdog_timeout_endpoint":200,"enable_watchdog_endpoint":201,)"
+                         R"("pos_gain_endpoint":384,"vel_gain_endpoint":385,"vel_integrator_gain_endpoint":386},)"
                       R"("position_limits":[-12.5,12.5],"velocity_limit":50.0,"torque_limit":5.0,)"
                       R"("initial_setpoint":"hold","controller":{"type":"pid","kp":20.0,)"),
             std::string::npos)
@@ -710,7 +711,7 @@ TEST(ConfigReference, SchemaListsEveryKeyWithItsDefault) {
   };
   // root, loop, socket, telemetry, bus, joint, drive, pid, observer, group, state feedback, dynamics,
   // drive-side, fault, trajectory, sim
-  ASSERT_EQ(keys.size(), 6u + 11u + 8u + 3u + 7u + 14u + 9u + 15u + 5u + 2u + 7u + 6u + 8u + 10u + 3u + 7u);
+  ASSERT_EQ(keys.size(), 6u + 11u + 8u + 3u + 7u + 14u + 12u + 15u + 5u + 2u + 7u + 6u + 8u + 10u + 3u + 7u);
   ASSERT_NE(find("loop.rate_hz"), nullptr);
   EXPECT_EQ(find("loop.rate_hz")->default_value, "1000.0");
   EXPECT_EQ(find("loop.rate_hz")->accepted, "a number in 1 .. 20000 [Hz]");

@@ -172,9 +172,34 @@ TEST(DriveModes, OdriveGainsAreSetAtEnableAsTheCascadesEquivalentOfKpKd) {
   EXPECT_FLOAT_EQ(f32_at(*vg, 4), static_cast<float>(0.5 * 2.0 * std::numbers::pi));
   auto& axis = dynamic_cast<sim::SimulatedOdriveAxis&>(d.rig.drive("can1", 3));
   EXPECT_FLOAT_EQ(axis.live_params().pos_gain, 80.0F) << "the axis took them before closing the loop";
+  // Set-up wrote them over their endpoints (firmware 0.6.10's ids 384..386) and read them back.
+  std::string checks;
+  for (const std::string& c : d.runtime.drive_checks()) checks += c + "\n";
+  EXPECT_NE(checks.find("odrive3 (odrive node 3 on bus can1): drive timeout axis watchdog"), std::string::npos) << checks;
+  EXPECT_NE(checks.find("controller gains pos_gain 80.000000 vel_gain 0.628319 vel_integrator_gain 3.141593 written "
+                        "and read back"),
+            std::string::npos)
+      << checks;
   ASSERT_EQ(d.runtime.set_setpoint("odrive3", 0.5, 0.0, 0.0), "");
   d.tick(1500);
   EXPECT_NEAR(d.rig.drive("can1", 3).position_rad(), 0.5, 0.01);
+}
+
+// Gain endpoint ids the axis does not know (another firmware's, mistyped) stop the set-up naming
+// the id, and the drives are disabled: the daemon never runs gains it could not confirm.
+TEST(DriveModes, AGainEndpointTheAxisDoesNotAnswerStopsTheSetUp) {
+  std::string toml = with_odrive_gains(three_joints("type = \"drive_position\"\n"), kOdriveGains);
+  const std::string drive = "[joints.odrive3.drive]\n";
+  toml.insert(toml.find(drive) + drive.size(), "pos_gain_endpoint = 999\n");
+  LockstepDaemon d(toml, three_motors());
+  std::string message;
+  try {
+    d.runtime.enable(kEnableTimeout);
+  } catch (const servoloop::TimeoutError& e) {
+    message = e.what();
+  }
+  EXPECT_NE(message.find("endpoint 999"), std::string::npos) << message;
+  EXPECT_FALSE(d.rig.drive("can1", 3).enabled());
 }
 
 // Velocity mode follows the client's velocity; the supervised position is its integral.

@@ -123,7 +123,7 @@ TEST(Factories, OdriveJointsGetATorqueModeAxisWithTheirGearRatio) {
 
 // Another firmware's flat_endpoints.json: its versions and ids come from the config, so set-up
 // checks and writes those (docs/protocols/odrive.md).
-TEST(Factories, OdriveWatchdogEndpointsAndTheirFirmwareComeFromTheDriveTable) {
+TEST(Factories, OdriveEndpointIdsAndTheirFirmwareComeFromTheDriveTable) {
   const Config c = one_joint("odrive", 3, "",
                              "[joints.j.drive]\ntimeout_ms = 80\nfirmware = \"0.6.11\"\nhardware = \"4.4.58\"\n"
                              "watchdog_timeout_endpoint = 210\nenable_watchdog_endpoint = 211\n"
@@ -131,10 +131,10 @@ TEST(Factories, OdriveWatchdogEndpointsAndTheirFirmwareComeFromTheDriveTable) {
   const auto drive = make_drive(c.joints[0]);
   const auto& p = dynamic_cast<const drivers::OdriveDrive&>(*drive).params();
   EXPECT_EQ(p.watchdog_timeout_ms, 80u);
-  EXPECT_EQ(p.watchdog_endpoints.firmware, (drivers::odrive::FirmwareVersion{0, 6, 11}));
-  EXPECT_EQ(p.watchdog_endpoints.hardware, (drivers::odrive::HardwareVersion{4, 4, 58}));
-  EXPECT_EQ(p.watchdog_endpoints.watchdog_timeout_id, 210);
-  EXPECT_EQ(p.watchdog_endpoints.enable_watchdog_id, 211);
+  EXPECT_EQ(p.endpoints.firmware, (drivers::odrive::FirmwareVersion{0, 6, 11}));
+  EXPECT_EQ(p.endpoints.hardware, (drivers::odrive::HardwareVersion{4, 4, 58}));
+  EXPECT_EQ(p.endpoints.watchdog_timeout_id, 210);
+  EXPECT_EQ(p.endpoints.enable_watchdog_id, 211);
   for (const char* bad : {"0.6", "0.6.10.1", "0.6.256", "a.b.c", "0..1"}) {
     try {
       one_joint("odrive", 3, "", std::string("[joints.j.drive]\nfirmware = \"") + bad +

@@ -153,7 +153,7 @@ TEST(OdriveWatchdogSetUp, SimulatedAxisStartsWithTheFirmwareDefaultWatchdogOff) 
 TEST(OdriveWatchdogSetUp, WritesTimeoutAndEnableAndReadsThemBack) {
   Rig rig;
   auto c = rig.client();
-  const auto check = od::set_up_watchdog(c, od::WatchdogEndpoints{}, 50);
+  const auto check = od::set_up_watchdog(c, od::EndpointIds{}, 50);
   EXPECT_TRUE(check.confirmed) << check.detail;
   EXPECT_EQ(check.detail, "axis watchdog 0.05 s enabled, read back (firmware 0.6.10, endpoints 200/201)");
   EXPECT_TRUE(rig.axis.watchdog_enabled());
@@ -184,7 +184,7 @@ TEST(OdriveWatchdogSetUp, AnotherFirmwareVersionIsRefusedWithoutWriting) {
   p.firmware = {0, 6, 11};
   Rig rig(p);
   auto c = rig.client();
-  const auto check = od::set_up_watchdog(c, od::WatchdogEndpoints{}, 50);
+  const auto check = od::set_up_watchdog(c, od::EndpointIds{}, 50);
   EXPECT_FALSE(check.confirmed);
   EXPECT_NE(check.detail.find("odrive node 3"), std::string::npos) << check.detail;
   EXPECT_NE(check.detail.find("firmware 0.6.11"), std::string::npos) << check.detail;
@@ -197,7 +197,7 @@ TEST(OdriveWatchdogSetUp, ConfirmedWritesOfNewerFirmwareAreAwaited) {
   SimulatedOdriveParams p = axis_params();
   p.firmware = {0, 6, 11};
   Rig rig(p);
-  od::WatchdogEndpoints ep;
+  od::EndpointIds ep;
   ep.firmware = {0, 6, 11};  // as if the ids came from 0.6.11's flat_endpoints.json
   auto c = rig.client();
   const auto check = od::set_up_watchdog(c, ep, 50);
@@ -212,7 +212,7 @@ TEST(OdriveWatchdogSetUp, ReadBackMismatchIsNotConfirmed) {
   p.endpoints.watchdog_timeout_id = 300;
   p.endpoints.enable_watchdog_id = 201;
   Rig rig(p);
-  od::WatchdogEndpoints host;
+  od::EndpointIds host;
   host.watchdog_timeout_id = 201;  // writes 0.05 f32 into the bool, reads it back as a bool
   host.enable_watchdog_id = 201;
   auto c = rig.client();
@@ -241,7 +241,7 @@ TEST(OdriveWatchdogSetUp, SilentNodeThrowsTimeoutErrorNamingNodeAndRequest) {
   rig.silent = true;
   auto c = rig.client();
   try {
-    (void)od::set_up_watchdog(c, od::WatchdogEndpoints{}, 50);
+    (void)od::set_up_watchdog(c, od::EndpointIds{}, 50);
     ADD_FAILURE() << "set-up of a silent node returned";
   } catch (const TimeoutError& e) {
     const std::string what = e.what();
@@ -261,7 +261,7 @@ TEST(OdriveWatchdogSetUp, WatchdogTripsOnlyAfterBeingEnabledOverCan) {
   EXPECT_EQ(rig.axis.counters().watchdog_trips, 0u);
 
   auto c = rig.client();
-  ASSERT_TRUE(od::set_up_watchdog(c, od::WatchdogEndpoints{}, 50).confirmed);
+  ASSERT_TRUE(od::set_up_watchdog(c, od::EndpointIds{}, 50).confirmed);
   for (int i = 0; i < 20; ++i) rig.round(&zero);
   EXPECT_TRUE(rig.axis.enabled());
   for (int i = 0; i < 45; ++i) rig.serve();  // within 50 ms

@@ -418,17 +418,21 @@ std::string to_string(const HardwareVersion& v);
 /// examples/can_param_access.py: "On firmware 0.6.11 or newer, the ODrive sends a confirmation").
 inline constexpr FirmwareVersion kFirstFirmwareConfirmingWrites{0, 6, 11};
 
-/// The endpoint ids of the axis watchdog in one firmware build's flat_endpoints.json. Ids change
-/// between firmware versions (and may between boards), so they travel with the version they come
-/// from, and set-up refuses a drive that reports another one.
-struct WatchdogEndpoints {
+/// The endpoint ids the daemon reads and writes (the axis watchdog, the controller gains) in one
+/// firmware build's flat_endpoints.json. Ids change between firmware versions (and may between
+/// boards), so they travel with the version they come from, and set-up refuses a drive that
+/// reports another one.
+struct EndpointIds {
   /// Version the ids come from. Default: the flat_endpoints.json of firmware 0.6.10, hardware
   /// 6.2.0 (crc 40541), as stored in github.com/SlimeVR/SlimeVR-Testing-Gyro (commit d399a03c).
   FirmwareVersion firmware{0, 6, 10};
   HardwareVersion hardware{6, 2, 0};
   std::uint16_t watchdog_timeout_id = 200;  ///< axis0.config.watchdog_timeout (float32 [s])
   std::uint16_t enable_watchdog_id = 201;   ///< axis0.config.enable_watchdog (bool)
-  friend bool operator==(const WatchdogEndpoints&, const WatchdogEndpoints&) = default;
+  std::uint16_t pos_gain_id = 384;             ///< axis0.controller.config.pos_gain (float32)
+  std::uint16_t vel_gain_id = 385;             ///< axis0.controller.config.vel_gain (float32)
+  std::uint16_t vel_integrator_gain_id = 386;  ///< axis0.controller.config.vel_integrator_gain (float32)
+  friend bool operator==(const EndpointIds&, const EndpointIds&) = default;
 };
 
 /// Every message decode() understands.

@@ -46,8 +46,8 @@ struct OdriveDriveParams {
   std::optional<OdriveGains> gains{};
   /// Axis watchdog timeout set at set-up [ms] (1..60000; DriveSettings::timeout_ms).
   std::uint32_t watchdog_timeout_ms = 50;
-  /// Endpoint ids of watchdog_timeout / enable_watchdog and the firmware version they belong to.
-  odrive::WatchdogEndpoints watchdog_endpoints{};
+  /// Endpoint ids (watchdog, controller gains) and the firmware version they belong to.
+  odrive::EndpointIds endpoints{};
 };
 
 /// Diagnostics counters (read outside the loop).

@@ -71,6 +71,14 @@ class EndpointClient {
 /// = true; read both back. confirmed = true with what was read back; confirmed = false with why
 /// when the version differs (nothing is written then: the ids may mean other endpoints) or a
 /// value read back differs. TimeoutError (naming node and request) when the node does not answer.
-WatchdogCheck set_up_watchdog(EndpointClient& client, const WatchdogEndpoints& endpoints, std::uint32_t timeout_ms);
+WatchdogCheck set_up_watchdog(EndpointClient& client, const EndpointIds& endpoints, std::uint32_t timeout_ms);
+
+/// Write the controller gains the config gives the axis (pos_gain only when position_mode) over
+/// their endpoints and read each back; returns what was read back. When the node reports another
+/// firmware than the ids belong to, nothing is written and the text says the gains were not read
+/// back (Set_Pos_Gain / Set_Vel_Gains at enable still set them). ProtocolError when a value reads
+/// back different (the axis would run other gains than configured); TimeoutError when it is silent.
+std::string set_up_gains(EndpointClient& client, const EndpointIds& endpoints, float pos_gain, float vel_gain,
+                         float vel_integrator_gain, bool position_mode);
 
 }  // namespace servoloop::drivers::odrive

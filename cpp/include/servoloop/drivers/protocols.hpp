@@ -32,11 +32,14 @@ struct DriveSettings {
   /// (ODrive axis watchdog, CiA 402 consumer heartbeat 1016h); stated, for MIT mode.
   std::uint32_t timeout_ms = 50;
   /// ODrive: the firmware and hardware versions ("0.6.10", "6.2.0") whose flat_endpoints.json the
-  /// two watchdog endpoint ids come from; set-up refuses a drive that reports another version.
+  /// endpoint ids below come from; set-up refuses a drive that reports another version.
   std::string firmware = "0.6.10";
   std::string hardware = "6.2.0";
   std::uint32_t watchdog_timeout_endpoint = 200;  ///< ODrive: id of axis0.config.watchdog_timeout
   std::uint32_t enable_watchdog_endpoint = 201;   ///< ODrive: id of axis0.config.enable_watchdog
+  std::uint32_t pos_gain_endpoint = 384;             ///< ODrive: id of axis0.controller.config.pos_gain
+  std::uint32_t vel_gain_endpoint = 385;             ///< ODrive: id of axis0.controller.config.vel_gain
+  std::uint32_t vel_integrator_gain_endpoint = 386;  ///< ODrive: id of axis0.controller.config.vel_integrator_gain
 };
 
 namespace detail {
@@ -62,7 +65,7 @@ constexpr void describe(V&& v, P& p) {
           false, "50 (mit: required)"},
     p.timeout_ms);
   v(Param{"firmware", string_of(detail::version_text, "a version A.B.C such as \"0.6.10\""),
-          "ODrive firmware the watchdog endpoint ids belong to (its flat_endpoints.json); set-up refuses a drive "
+          "ODrive firmware the endpoint ids belong to (its flat_endpoints.json); set-up refuses a drive "
           "reporting another"},
     p.firmware);
   v(Param{"hardware", string_of(detail::version_text, "a version A.B.C such as \"6.2.0\""),
@@ -72,6 +75,15 @@ constexpr void describe(V&& v, P& p) {
     p.watchdog_timeout_endpoint);
   v(Param{"enable_watchdog_endpoint", integer_in(0, 65535), "ODrive endpoint id of axis0.config.enable_watchdog"},
     p.enable_watchdog_endpoint);
+  v(Param{"pos_gain_endpoint", integer_in(0, 65535),
+          "ODrive endpoint id of axis0.controller.config.pos_gain (drive-side gains are written and read back "
+          "at set-up)"},
+    p.pos_gain_endpoint);
+  v(Param{"vel_gain_endpoint", integer_in(0, 65535), "ODrive endpoint id of axis0.controller.config.vel_gain"},
+    p.vel_gain_endpoint);
+  v(Param{"vel_integrator_gain_endpoint", integer_in(0, 65535),
+          "ODrive endpoint id of axis0.controller.config.vel_integrator_gain"},
+    p.vel_integrator_gain_endpoint);
 }
 
 /// What a configured joint gives a protocol's make_drive.

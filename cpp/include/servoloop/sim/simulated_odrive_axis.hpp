@@ -33,7 +33,7 @@ struct SimulatedOdriveParams {
   drivers::odrive::FirmwareVersion firmware{0, 6, 10};  ///< reported by Get_Version
   drivers::odrive::HardwareVersion hardware{6, 2, 0};   ///< reported by Get_Version
   /// Ids the axis serves over RxSdo (its firmware build's flat_endpoints.json).
-  drivers::odrive::WatchdogEndpoints endpoints{};
+  drivers::odrive::EndpointIds endpoints{};
   // Controller and motor defaults: ODrive firmware fw-v0.5.6, Firmware/MotorControl/controller.hpp
   // (Controller::Config_t) and motor.hpp (Motor::Config_t); the 0.6 firmware keeps these values.
   float pos_gain = 20.0F;                          ///< [(turn/s)/turn] (controller.hpp pos_gain)
