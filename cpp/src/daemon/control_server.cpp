@@ -22,6 +22,7 @@
 
 #include "servoloop/core/error.hpp"
 #include "servoloop/core/time.hpp"
+#include "servoloop/daemon/frame_tap.hpp"
 #include "servoloop/daemon/instance_lock.hpp"
 #include "servoloop/daemon/runtime.hpp"
 #include "servoloop/daemon/telemetry_writer.hpp"
@@ -104,6 +105,83 @@ std::string not_ready(const rt::LoopStatus& s, const Config& cfg) {
   return out.empty() ? "no drive reported a reason" : out;
 }
 
+// --- streaming ---------------------------------------------------------------------------------
+
+constexpr std::uint32_t kMaxDecimation = 1'000'000;
+
+// The clock and units of every streamed line, and what produced them (the subscribe reply's
+// "header"; docs/daemon.md "Streaming"). The two clocks are read back to back, so that
+// realtime_ns - monotonic_ns maps the lines' t_ns to UTC.
+json stream_header(const Config& cfg) {
+  const std::int64_t mono = monotonic_ns();
+  const std::int64_t real = realtime_ns();
+  json joints = json::array();
+  for (const JointConfig& j : cfg.joints) {
+    joints.push_back({{"name", j.name}, {"bus", j.bus}, {"protocol", std::string(j.protocol->name)}, {"node_id", j.node_id}});
+  }
+  json buses = json::array();
+  for (const BusConfig& b : cfg.buses) {
+    buses.push_back({{"name", b.name}, {"interface", b.interface}, {"bitrate", b.bitrate}, {"data_bitrate", b.data_bitrate}});
+  }
+  return {{"clock", "CLOCK_MONOTONIC"},
+          {"monotonic_ns", mono},
+          {"realtime_ns", real},
+          {"rate_hz", cfg.loop.rate_hz},
+          {"telemetry_decimation", cfg.telemetry.decimation},
+          {"joints", joints},
+          {"buses", buses},
+          {"units", {{"t_ns", "ns"}, {"wake_latency_us", "us"}, {"compute_us", "us"}, {"setpoint", "rad"},
+                     {"position", "rad"}, {"velocity", "rad/s"}, {"torque", "N m"}, {"command", "N m"},
+                     {"feedback_age", "cycles"}, {"bus_load_percent", "%"}}},
+          {"config", json::parse(to_json(cfg, -1))}};
+}
+
+// One telemetry record as a stream line: states and faults by name, joints by name.
+std::string record_line(const rt::TelemetryRecord& r, const Config& cfg) {
+  json joints = json::object();
+  for (std::size_t i = 0; i < cfg.joints.size() && i < r.joint_count; ++i) {
+    const rt::JointSample& j = r.joints[i];
+    joints[cfg.joints[i].name] = {{"setpoint", j.setpoint_rad}, {"position", j.position_rad},
+                                  {"velocity", j.velocity_rad_s}, {"torque", j.torque_nm},
+                                  {"command", j.command_nm}, {"feedback_age", j.feedback_age}};
+  }
+  json load = json::object();
+  for (std::size_t b = 0; b < cfg.buses.size() && b < r.bus_count; ++b) {
+    load[cfg.buses[b].name] = r.bus_load_percent[b];
+  }
+  return line_of({{"kind", "record"},
+                  {"cycle", r.cycle},
+                  {"t_ns", r.t_ns},
+                  {"wake_latency_us", 1e-3 * r.wake_latency_ns},
+                  {"compute_us", 1e-3 * r.compute_ns},
+                  {"state", kStateNames[static_cast<int>(r.state)]},
+                  {"fault", std::string(rt::to_string(static_cast<rt::FaultReason>(r.fault)))},
+                  {"joints", joints},
+                  {"bus_load_percent", load}});
+}
+
+// One CAN frame as a stream line; data as lowercase hex.
+std::string frame_line(const TappedFrame& t, const Config& cfg) {
+  static constexpr char kHex[] = "0123456789abcdef";
+  std::string data;
+  for (const std::uint8_t byte : t.frame.payload()) {
+    data += kHex[byte >> 4];
+    data += kHex[byte & 0xF];
+  }
+  const can::Frame& f = t.frame;
+  return line_of({{"kind", "frame"},
+                  {"t_ns", t.t_ns},
+                  {"bus", t.bus < cfg.buses.size() ? json(cfg.buses[t.bus].name) : json(t.bus)},
+                  {"dir", t.received ? "rx" : "tx"},
+                  {"id", f.id},
+                  {"extended", f.extended},
+                  {"rtr", f.rtr},
+                  {"fd", f.fd},
+                  {"brs", f.brs},
+                  {"len", f.len},
+                  {"data", data}});
+}
+
 int open_listener(const std::filesystem::path& path, unsigned mode, const std::optional<NamedGroup>& group) {
   sockaddr_un addr{};
   addr.sun_family = AF_UNIX;
@@ -164,11 +242,37 @@ ControlServer::ControlServer(Runtime& runtime, ServerParams params)
   listen_fd_ = open_listener(params_.socket_path, params_.socket_mode, policy_.operators);
 }
 
+// Subscribers still connected get what was queued for them after serve() returned (the records of
+// the stop sequence, which the daemon drains after it) and a last "end" line, within a bounded wait.
 ControlServer::~ControlServer() {
+  if (telemetry_ != nullptr) telemetry_->on_record(nullptr);
+  publish_frames();
+  runtime_.frame_tap().enable(false);
+  const std::string end = line_of(json{{"kind", "end"}, {"reason", "servoloopd is stopping"}}) + "\n";
+  const std::int64_t deadline = monotonic_ns() + 500'000'000;
+  for (Client& c : clients_) {
+    c.out += end;
+    while (!c.out.empty() && monotonic_ns() < deadline) {
+      const ssize_t n = ::send(c.fd, c.out.data(), c.out.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
+      if (n > 0) c.out.erase(0, static_cast<std::size_t>(n));
+      else if (n < 0 && errno != EAGAIN && errno != EINTR) break;
+      else {
+        pollfd pfd{c.fd, POLLOUT, 0};
+        ::poll(&pfd, 1, 20);
+      }
+    }
+    ::close(c.fd);
+  }
   if (listen_fd_ >= 0) {
     ::close(listen_fd_);
     ::unlink(params_.socket_path.c_str());
   }
+}
+
+void ControlServer::report_telemetry(TelemetryWriter* writer) {
+  if (telemetry_ != nullptr) telemetry_->on_record(nullptr);
+  telemetry_ = writer;
+  if (telemetry_ != nullptr) telemetry_->on_record([this](const rt::TelemetryRecord& r) { publish(r); });
 }
 
 static json status_json(Runtime& runtime) {
@@ -230,12 +334,15 @@ namespace {
 
 // The commands and the keys each accepts: anything else in a request is refused, so that a typo
 // ("velocty") is an error rather than a silent zero.
-constexpr std::string_view kCommands[] = {"status", "set", "reset", "stop"};
+constexpr std::string_view kCommands[] = {"status", "set", "reset", "stop", "subscribe"};
 constexpr std::string_view kSetKeys[] = {"cmd", "joint", "position", "velocity", "torque_ff"};
+constexpr std::string_view kSubscribeKeys[] = {"cmd", "decimation", "records", "frames"};
 constexpr std::string_view kCmdOnly[] = {"cmd"};
 
 std::span<const std::string_view> accepted_keys(std::string_view cmd) {
-  return cmd == "set" ? std::span<const std::string_view>(kSetKeys) : std::span<const std::string_view>(kCmdOnly);
+  if (cmd == "set") return kSetKeys;
+  if (cmd == "subscribe") return kSubscribeKeys;
+  return kCmdOnly;
 }
 
 std::string accepted_commands() { return "(accepted: " + detail::join_list(kCommands, false) + ")"; }
@@ -315,9 +422,19 @@ double number_or(const json& req, const char* key, double fallback, std::string&
   return v.get<double>();
 }
 
+bool bool_or(const json& req, const char* key, bool fallback, std::string& err) {
+  if (!req.contains(key)) return fallback;
+  const json& v = req.at(key);
+  if (!v.is_boolean()) {
+    if (err.empty()) err = std::string("'") + key + "' must be true or false, got " + found(v);
+    return fallback;
+  }
+  return v.get<bool>();
+}
+
 }  // namespace
 
-std::string ControlServer::handle(std::string_view line, const Client* from) {
+std::string ControlServer::handle(std::string_view line, Client* from) {
   std::string refusal;
   const std::optional<json> parsed = parse_request(line, refusal);
   if (!parsed) return line_of(error_reply(refusal));
@@ -335,18 +452,33 @@ std::string ControlServer::handle(std::string_view line, const Client* from) {
                        accepted_commands()));
   }
   if (const std::string why = unknown_key(req, cmd); !why.empty()) return line_of(error_reply(why));
-  if (from != nullptr && from->access != Access::kOperator && cmd != "status") {
+  // Read-only clients (dashboards, loggers) may look: status, and the telemetry stream.
+  if (from != nullptr && from->access != Access::kOperator && cmd != "status" && cmd != "subscribe") {
     ++counters_.refused_requests;
     return line_of(error_reply(read_only_text(from->peer, policy_, cmd)));
   }
   if (cmd == "status") {
+    // Counted now, not at the end of the last round: a subscribe just answered counts.
+    counters_.subscribers = static_cast<std::size_t>(
+        std::count_if(clients_.begin(), clients_.end(), [](const Client& c) { return c.sub.records || c.sub.frames; }));
     json st = status_json(runtime_);
     st["server"] = {{"clients", counters_.clients},           {"max_clients", params_.max_clients},
                     {"accepted", counters_.accepted},         {"evicted", counters_.evicted},
                     {"dropped_idle", counters_.dropped_idle}, {"dropped_unread", counters_.dropped_unread},
                     {"dropped_oversize", counters_.dropped_oversize}, {"refused", counters_.refused},
                     {"refused_requests", counters_.refused_requests}, {"rate_limited", counters_.rate_limited},
-                    {"max_requests_per_s", params_.max_requests_per_s}};
+                    {"max_requests_per_s", params_.max_requests_per_s}, {"subscribers", counters_.subscribers},
+                    {"dropped_stalled", counters_.dropped_stalled}, {"stream_dropped", counters_.stream_dropped},
+                    {"frames_dropped", runtime_.frame_tap().dropped()}};
+    json subscribers = json::array();
+    for (const Client& c : clients_) {
+      if (!c.sub.records && !c.sub.frames) continue;
+      subscribers.push_back({{"pid", c.peer.pid}, {"uid", c.peer.uid}, {"records", c.sub.records},
+                             {"frames", c.sub.frames}, {"decimation", c.sub.decimation},
+                             {"records_sent", c.sub.records_sent}, {"frames_sent", c.sub.frames_sent},
+                             {"dropped", c.sub.dropped}, {"queued_bytes", c.out.size()}});
+    }
+    st["server"]["subscriptions"] = subscribers;
     st["telemetry"] = telemetry_json(telemetry_);
     return line_of(st);
   }
@@ -362,11 +494,100 @@ std::string ControlServer::handle(std::string_view line, const Client* from) {
     if (err.empty()) err = runtime_.set_setpoint(joint->get<std::string>(), p, v, t);
     return err.empty() ? line_of(json{{"ok", true}}) : line_of(error_reply(err));
   }
+  if (cmd == "subscribe") {
+    if (from == nullptr) return line_of(error_reply("'subscribe' streams to a socket client; send it over the socket"));
+    Subscription asked;
+    std::string err;
+    asked.records = bool_or(req, "records", true, err);
+    asked.frames = bool_or(req, "frames", false, err);
+    if (req.contains("decimation")) {
+      const json& d = req.at("decimation");
+      if (!d.is_number_integer() || d.get<std::int64_t>() < 1 || d.get<std::int64_t>() > kMaxDecimation) {
+        if (err.empty()) {
+          err = "'decimation' must be an integer from 1 to " + std::to_string(kMaxDecimation) + ", got " + found(d);
+        }
+      } else {
+        asked.decimation = static_cast<std::uint32_t>(d.get<std::int64_t>());
+      }
+    }
+    if (!err.empty()) return line_of(error_reply(err));
+    if (!asked.records && !asked.frames) {
+      return line_of(error_reply("'subscribe' with \"records\" and \"frames\" both false would stream nothing"));
+    }
+    const Config& cfg = runtime_.config();
+    const double per_s = cfg.loop.rate_hz / cfg.telemetry.decimation / asked.decimation;
+    if (asked.records && per_s > kMaxStreamRecordsPerS) {
+      const auto least = static_cast<std::uint64_t>(
+          std::ceil(cfg.loop.rate_hz / cfg.telemetry.decimation / kMaxStreamRecordsPerS));
+      return line_of(error_reply("decimation " + std::to_string(asked.decimation) + " streams " +
+                                 detail::format_number(per_s) + " records/s (loop.rate_hz " +
+                                 detail::format_number(cfg.loop.rate_hz) + " / telemetry.decimation " +
+                                 std::to_string(cfg.telemetry.decimation) + "); at most " +
+                                 detail::format_number(kMaxStreamRecordsPerS) + " per client: ask for decimation >= " +
+                                 std::to_string(least)));
+    }
+    return subscribe(*from, asked);
+  }
   if (cmd == "reset") return reset();
   // stop
   runtime_.request_stop();  // the control thread runs the stop sequence from its next cycle
   stop_requested_.store(true);
   return line_of(json{{"ok", true}});
+}
+
+std::string ControlServer::subscribe(Client& c, const Subscription& asked) {
+  c.sub = Subscription{};
+  c.sub.records = asked.records;
+  c.sub.frames = asked.frames;
+  c.sub.decimation = asked.decimation;
+  if (c.sub.frames) runtime_.frame_tap().enable(true);
+  const Config& cfg = runtime_.config();
+  return line_of({{"ok", true},
+                  {"subscribed", {{"records", c.sub.records}, {"frames", c.sub.frames},
+                                  {"decimation", c.sub.decimation},
+                                  {"records_per_s", c.sub.records ? cfg.loop.rate_hz / cfg.telemetry.decimation /
+                                                                        c.sub.decimation
+                                                                  : 0.0}}},
+                  {"header", stream_header(cfg)}});
+}
+
+// A line for a subscriber's queue, or a drop when the queue (max_unread_bytes) has no room: the
+// loop and the other clients never wait for a slow reader.
+void ControlServer::enqueue(Client& c, const std::string& line, bool frame) {
+  if (c.out.size() + line.size() + 1 > params_.max_unread_bytes) {
+    ++c.sub.dropped;
+    ++counters_.stream_dropped;
+    if (c.sub.full_since_ns < 0) c.sub.full_since_ns = monotonic_ns();
+    return;
+  }
+  c.out += line;
+  c.out += '\n';
+  ++(frame ? c.sub.frames_sent : c.sub.records_sent);
+}
+
+void ControlServer::publish(const rt::TelemetryRecord& record) {
+  std::string line;  // formatted once, for the first subscriber that takes this record
+  for (Client& c : clients_) {
+    if (!c.sub.records || c.sub.offered++ % c.sub.decimation != 0) continue;
+    if (line.empty()) line = record_line(record, runtime_.config());
+    enqueue(c, line, false);
+  }
+}
+
+// Every frame the tap holds goes to the subscribers that asked for frames; with none, the tap is
+// switched off and what it still holds is discarded.
+void ControlServer::publish_frames() {
+  FrameTap& tap = runtime_.frame_tap();
+  const bool wanted = std::any_of(clients_.begin(), clients_.end(), [](const Client& c) { return c.sub.frames; });
+  if (tap.enabled() != wanted) tap.enable(wanted);
+  TappedFrame f;
+  while (tap.pop(f)) {
+    if (!wanted) continue;
+    const std::string line = frame_line(f, runtime_.config());
+    for (Client& c : clients_) {
+      if (c.sub.frames) enqueue(c, line, true);
+    }
+  }
 }
 
 // The reset runs in the control thread (ControlLoop recovery); this thread waits for its outcome,
@@ -424,7 +645,8 @@ double burst(double per_s) { return std::max(1.0, 0.1 * per_s); }
 
 }  // namespace
 
-void ControlServer::accept_client(std::vector<Client>& clients, std::int64_t now) {
+void ControlServer::accept_client(std::int64_t now) {
+  std::vector<Client>& clients = clients_;
   const int cfd = accept4(listen_fd_, nullptr, nullptr, SOCK_NONBLOCK | SOCK_CLOEXEC);
   if (cfd < 0) return;
   // Who is at the other end decides, whatever the socket file's mode let through; a refused
@@ -486,17 +708,30 @@ bool ControlServer::serve_client(Client& c, short revents, std::int64_t now) {
     ++counters_.dropped_oversize;
     return false;
   }
+  const bool subscribed = c.sub.records || c.sub.frames;
   if (!c.out.empty()) {
     const ssize_t n = ::send(c.fd, c.out.data(), c.out.size(), MSG_DONTWAIT | MSG_NOSIGNAL);
-    if (n > 0) c.out.erase(0, static_cast<std::size_t>(n));
-    else if (n < 0 && errno != EAGAIN && errno != EINTR) return false;
+    if (n > 0) {
+      c.out.erase(0, static_cast<std::size_t>(n));
+      if (subscribed) {
+        // A subscriber that reads is in use, however long since its one request.
+        c.sub.full_since_ns = -1;
+        c.last_request_ns = now;
+      }
+    } else if (n < 0 && errno != EAGAIN && errno != EINTR) {
+      return false;
+    }
+  }
+  if (subscribed && c.sub.full_since_ns >= 0 && now - c.sub.full_since_ns > ms_to_ns(params_.stream_stall_ms)) {
+    ++counters_.dropped_stalled;
+    return false;  // its queue is full: a goodbye line would not fit
   }
   if (c.out.size() > params_.max_unread_bytes) {
     // Replies it does not read would grow without bound (and the daemon with them).
     ++counters_.dropped_unread;
     return false;
   }
-  if (now - c.last_request_ns > ms_to_ns(params_.idle_timeout_ms)) {
+  if (!subscribed && now - c.last_request_ns > ms_to_ns(params_.idle_timeout_ms)) {
     say_goodbye(c.fd, "closed: no request for socket.idle_timeout_ms = " + std::to_string(params_.idle_timeout_ms) +
                           " ms");
     ++counters_.dropped_idle;
@@ -535,7 +770,7 @@ int ControlServer::poll_timeout_ms(const std::vector<Client>& clients) const {
 }
 
 void ControlServer::serve(const std::atomic<bool>& stop) {
-  std::vector<Client> clients;
+  std::vector<Client>& clients = clients_;
   std::vector<pollfd> fds;
   while (!stop.load() && !stop_requested_.load()) {
     fds.clear();
@@ -557,11 +792,19 @@ void ControlServer::serve(const std::atomic<bool>& stop) {
       }
     }
     std::erase_if(clients, [](const Client& c) { return c.fd < 0; });
-    if (fds[0].revents & POLLIN) accept_client(clients, now);
+    if (fds[0].revents & POLLIN) accept_client(now);
     counters_.clients = clients.size();
+    counters_.subscribers = static_cast<std::size_t>(
+        std::count_if(clients.begin(), clients.end(), [](const Client& c) { return c.sub.records || c.sub.frames; }));
+    publish_frames();
     if (on_tick_) on_tick_();
   }
-  for (auto& c : clients) ::close(c.fd);
+  // Subscribers stay connected for what the daemon still drains after the stop (~ControlServer).
+  std::erase_if(clients, [](const Client& c) {
+    if (c.sub.records || c.sub.frames) return false;
+    ::close(c.fd);
+    return true;
+  });
 }
 
 }  // namespace servoloop::daemon

@@ -78,14 +78,14 @@ Access access_of(const PeerCredentials& peer, const AccessPolicy& policy) {
 std::string refusal_text(const PeerCredentials& peer, const AccessPolicy& policy) {
   std::string allowed = "root, the daemon's uid " + std::to_string(policy.daemon_uid);
   if (policy.operators) allowed += ", members of socket.group '" + policy.operators->name + "'";
-  if (policy.readers) allowed += ", members of socket.read_only_group '" + policy.readers->name + "' (status only)";
+  if (policy.readers) allowed += ", members of socket.read_only_group '" + policy.readers->name + "' (status and subscribe only)";
   return "permission denied: " + who(peer) + " may not use this socket; allowed are " + allowed;
 }
 
 std::string read_only_text(const PeerCredentials& peer, const AccessPolicy& policy, const std::string& cmd) {
   return "permission denied: '" + cmd + "' needs operator access; " + who(peer) +
          " has read-only access (socket.read_only_group '" + (policy.readers ? policy.readers->name : std::string()) +
-         "') and may only send 'status'";
+         "') and may only send 'status' and 'subscribe'";
 }
 
 }  // namespace servoloop::daemon

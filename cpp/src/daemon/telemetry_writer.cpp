@@ -169,6 +169,7 @@ std::size_t TelemetryWriter::drain(SpscRing<rt::TelemetryRecord>& ring) {
   std::size_t n = 0;
   while (ring.pop(r)) {
     ++n;
+    if (on_record_) on_record_(r);
     if (fd_ < 0) continue;
     append_row(r);
     if (buffer_.size() >= kWriteBytes) flush();

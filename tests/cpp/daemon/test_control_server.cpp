@@ -282,15 +282,15 @@ TEST(ControlServer, MalformedJsonAndNonObjectRequestsAreErrors) {
 
 TEST(ControlServer, MissingOrUnknownCmdIsAnErrorListingTheAcceptedOnes) {
   ServedDaemon s;
-  const std::string missing = "missing \"cmd\" (accepted: status, set, reset, stop)";
+  const std::string missing = "missing \"cmd\" (accepted: status, set, reset, stop, subscribe)";
   expect_error(s.ask("{}"), missing);
   expect_error(s.ask(R"({"command":"status"})"), missing);
-  expect_error(s.ask(R"({"cmd":1})"), "\"cmd\" must be a string, got number 1 (accepted: status, set, reset, stop)");
-  expect_error(s.ask(R"({"cmd":null})"), "\"cmd\" must be a string, got null (accepted: status, set, reset, stop)");
-  expect_error(s.ask(R"({"cmd":"fly"})"), "unknown cmd 'fly' (accepted: status, set, reset, stop)");
+  expect_error(s.ask(R"({"cmd":1})"), "\"cmd\" must be a string, got number 1 (accepted: status, set, reset, stop, subscribe)");
+  expect_error(s.ask(R"({"cmd":null})"), "\"cmd\" must be a string, got null (accepted: status, set, reset, stop, subscribe)");
+  expect_error(s.ask(R"({"cmd":"fly"})"), "unknown cmd 'fly' (accepted: status, set, reset, stop, subscribe)");
   expect_error(s.ask(R"({"cmd":"STATUS"})"),
-               "unknown cmd 'STATUS': did you mean \"status\"? (accepted: status, set, reset, stop)");
-  expect_error(s.ask(R"({"cmd":"stpo"})"), "unknown cmd 'stpo': did you mean \"stop\"? (accepted: status, set, reset, stop)");
+               "unknown cmd 'STATUS': did you mean \"status\"? (accepted: status, set, reset, stop, subscribe)");
+  expect_error(s.ask(R"({"cmd":"stpo"})"), "unknown cmd 'stpo': did you mean \"stop\"? (accepted: status, set, reset, stop, subscribe)");
   EXPECT_FALSE(s.server.stop_requested());
 }
 

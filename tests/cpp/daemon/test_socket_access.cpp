@@ -70,12 +70,12 @@ TEST(SocketAccess, ARefusalNamesThePeerAndWhoIsAllowed) {
   const AccessPolicy p = policy(daemon::NamedGroup{"robot", 500}, daemon::NamedGroup{"watchers", 600});
   EXPECT_EQ(daemon::refusal_text({812, 65534, 65534, {}}, p),
             "permission denied: uid 65534 (pid 812) may not use this socket; allowed are root, the daemon's uid 1000, "
-            "members of socket.group 'robot', members of socket.read_only_group 'watchers' (status only)");
+            "members of socket.group 'robot', members of socket.read_only_group 'watchers' (status and subscribe only)");
   EXPECT_EQ(daemon::refusal_text({812, 65534, 65534, {}}, policy(std::nullopt, std::nullopt)),
             "permission denied: uid 65534 (pid 812) may not use this socket; allowed are root, the daemon's uid 1000");
   EXPECT_EQ(daemon::read_only_text({9, 1001, 600, {}}, p, "stop"),
             "permission denied: 'stop' needs operator access; uid 1001 (pid 9) has read-only access "
-            "(socket.read_only_group 'watchers') and may only send 'status'");
+            "(socket.read_only_group 'watchers') and may only send 'status' and 'subscribe'");
 }
 
 TEST(SocketAccess, AGroupThatDoesNotExistStopsTheStartNamingTheKey) {
@@ -251,23 +251,26 @@ TEST(SocketAccess, MembersOfTheSocketGroupMayCommandAndTheSocketFileIsTheirs) {
   EXPECT_EQ(rig.server->counters().refused, 0u);
 }
 
-TEST(SocketAccess, TheReadOnlyGroupMayAskForStatusButNotSetResetOrStop) {
+TEST(SocketAccess, TheReadOnlyGroupMayAskForStatusAndSubscribeButNotSetResetOrStop) {
   REQUIRE_ROOT();
   daemon::ServerParams p = params_with_mode(0666);
   p.read_only_group = "users";
   AccessRig rig(p);
   const double before = rig.d.setpoint(1).position_rad;
-  ForeignClient reader(rig.path, kNobody, kUsers, {}, "{\"cmd\":\"status\"}\n" + kSetAndStop + "{\"cmd\":\"reset\"}\n", 4);
+  ForeignClient reader(rig.path, kNobody, kUsers, {},
+                       "{\"cmd\":\"status\"}\n" + kSetAndStop + "{\"cmd\":\"reset\"}\n{\"cmd\":\"subscribe\"}\n", 5);
   rig.serve();
   const std::vector<json> replies = json_lines(reader.result());
-  ASSERT_EQ(replies.size(), 4u);
+  ASSERT_EQ(replies.size(), 5u);
+  EXPECT_EQ(replies[4].at("ok"), true) << replies[4].dump();  // a logger may record
+  EXPECT_TRUE(replies[4].contains("subscribed"));
   EXPECT_EQ(replies[0].at("ok"), true);
   EXPECT_EQ(replies[0].at("state"), "running");
   const std::string who = "uid 65534 (pid " + std::to_string(reader.pid) + ")";
   for (const auto& [reply, cmd] : {std::pair{replies[1], "set"}, std::pair{replies[2], "stop"}, std::pair{replies[3], "reset"}}) {
     EXPECT_EQ(reply.at("ok"), false);
     EXPECT_EQ(reply.at("error"), std::string("permission denied: '") + cmd + "' needs operator access; " + who +
-                                     " has read-only access (socket.read_only_group 'users') and may only send 'status'");
+                                     " has read-only access (socket.read_only_group 'users') and may only send 'status' and 'subscribe'");
   }
   const daemon::ServerCounters& c = rig.stop_serving();
   EXPECT_EQ(c.refused_requests, 3u);

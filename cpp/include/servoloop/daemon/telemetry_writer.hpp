@@ -6,6 +6,7 @@
 // (docs/daemon.md "Telemetry").
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -47,6 +48,9 @@ class TelemetryWriter {
   /// flush(), then fsync(2): on stop and on a fault, so that the record of it survives a crash.
   void sync();
   const TelemetryFileCounters& counters() const noexcept { return counters_; }
+  /// Called with every record drain() takes, on the draining thread (the socket's subscribers);
+  /// empty: none.
+  void on_record(std::function<void(const rt::TelemetryRecord&)> f) { on_record_ = std::move(f); }
 
  private:
   void append_row(const rt::TelemetryRecord& r);
@@ -58,6 +62,7 @@ class TelemetryWriter {
   std::vector<std::string> bus_names_;
   std::int64_t t0_ns_ = -1;
   TelemetryFileCounters counters_;
+  std::function<void(const rt::TelemetryRecord&)> on_record_;
 };
 
 }  // namespace servoloop::daemon
