@@ -36,8 +36,7 @@ if(SERVOLOOP_SANITIZE)
   target_compile_options(servoloop_lti PRIVATE -O0)
 endif()
 servoloop_area(dynamics DEPS control core)
-# URDF parsing (Debian libtinyxml2-dev); PRIVATE, but a static library exports it as link-only.
-find_package(tinyxml2 CONFIG REQUIRED)
+# URDF parsing (cmake/Dependencies.cmake); PRIVATE, but a static library exports it as link-only.
 target_link_libraries(servoloop_dynamics PRIVATE tinyxml2::tinyxml2)
 servoloop_area(drivers DEPS can core)
 servoloop_area(sim DEPS dynamics drivers can core)
@@ -59,8 +58,11 @@ if(SERVOLOOP_BUILD_APPS)
   target_link_libraries(servoloopd PRIVATE servoloop_daemon)
   add_executable(servoloop-sim cpp/apps/servoloop-sim/main.cpp)
   target_link_libraries(servoloop-sim PRIVATE servoloop_sim)
-  servoloop_warnings(servoloopd)
-  servoloop_warnings(servoloop-sim)
+  foreach(app servoloopd servoloop-sim)
+    servoloop_warnings(${app})
+    # `--version` prints the project's version, the one pyproject.toml reads from this file too.
+    target_compile_definitions(${app} PRIVATE SERVOLOOP_VERSION="${PROJECT_VERSION}")
+  endforeach()
 endif()
 
 if(SERVOLOOP_BUILD_PYTHON)

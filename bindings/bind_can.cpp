@@ -37,7 +37,7 @@ void set_data(Frame& f, const py::object& data, std::optional<int> len) {
   const int n = len.value_or(static_cast<int>(bytes.size()));
   if (bytes.size() > can::kMaxFdData || n < static_cast<int>(bytes.size()) ||
       n > static_cast<int>(can::kMaxFdData)) {
-    throw py::value_error("Frame data has " + std::to_string(bytes.size()) + " bytes and len " +
+    throw ArgumentError("Frame data has " + std::to_string(bytes.size()) + " bytes and len " +
                           std::to_string(n) + "; need len(data) <= len <= 64");
   }
   f.data.fill(0);
@@ -119,7 +119,7 @@ void bind_frame(py::module_& m) {
       .def_property(
           "len", [](const Frame& f) { return f.len; },
           [](Frame& f, int n) {
-            if (n < 0 || n > static_cast<int>(can::kMaxFdData)) throw py::value_error("len must be 0..64");
+            if (n < 0 || n > static_cast<int>(can::kMaxFdData)) throw ArgumentError("len must be 0..64");
             f.len = static_cast<std::uint8_t>(n);
           },
           "data length [bytes]; for RTR the requested length")
@@ -183,7 +183,7 @@ void bind_bus(py::module_& m) {
       .def(
           "wait_readable",
           [](Bus& bus, double timeout_s) {
-            if (std::isnan(timeout_s)) throw py::value_error("timeout_s is NaN");
+            if (std::isnan(timeout_s)) throw ArgumentError("timeout_s is NaN");
             constexpr double kForever_s = 1e9;  // beyond this (or negative) wait without limit
             const auto ns = timeout_s < 0 || timeout_s > kForever_s
                                 ? std::int64_t{-1}

@@ -1,6 +1,7 @@
-// servoloop._core control bindings: PidParams, Pid and the option enums. Python's
-// servoloop.control.Pid subclasses _core.Pid to parse keyword options (scalars or per-axis
-// arrays); update() runs straight into C++ here, numpy in and out.
+// servoloop._core control bindings: PidParams, Pid and the option enums, named as in C++
+// (tests/data/api_names.toml). Python's servoloop.control.Pid subclasses _core.Pid to parse
+// keyword options (scalars or per-axis arrays); update() runs straight into C++ here, numpy in
+// and out.
 #include <pybind11/eigen.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -33,25 +34,25 @@ bool needs_velocity(const Pid& pid) {
 
 void check_velocity(const Pid& pid, bool given) {
   if (needs_velocity(pid) && !given) {
-    throw py::value_error("update(): velocity= is required: some axes use derivative='measured'");
+    throw ArgumentError("update(): velocity= is required: some axes use derivative='measured'");
   }
   if (!needs_velocity(pid) && given) {
-    throw py::value_error("update(): velocity= is only used with derivative='measured'");
+    throw ArgumentError("update(): velocity= is only used with derivative='measured'");
   }
 }
 
 void check_size(const Pid& pid, const char* name, Eigen::Index size) {
   if (size != pid.size()) {
-    throw py::value_error("update(): " + std::string(name) + " has " + std::to_string(size) +
-                          " entries, this Pid has " + std::to_string(pid.size()) + " axes");
+    throw ArgumentError("update(): " + std::string(name) + " has " + std::to_string(size) +
+                        " entries, this Pid has " + std::to_string(pid.size()) + " axes");
   }
 }
 
 double update_scalar(Pid& pid, double r, double y, double feedforward,
                      std::optional<double> velocity) {
   if (pid.size() != 1) {
-    throw py::value_error("update(): this Pid has " + std::to_string(pid.size()) +
-                          " axes; pass arrays of that length");
+    throw ArgumentError("update(): this Pid has " + std::to_string(pid.size()) +
+                        " axes; pass arrays of that length");
   }
   check_velocity(pid, velocity.has_value());
   return velocity ? pid.update(r, y, feedforward, *velocity) : pid.update(r, y, feedforward);
@@ -121,8 +122,8 @@ void bind_params(py::module_& m) {
 }
 
 void bind_pid(py::module_& m) {
-  py::class_<Pid>(m, "Pid", "Discrete PID over n axes (C++ servoloop::control::Pid)")
-      .def(py::init<PidParams>(), py::arg("params"))
+  py::class_<Pid> pid(m, "Pid", "Discrete PID over n axes (C++ servoloop::control::Pid)");
+  pid.def(py::init<PidParams>(), py::arg("params"))
       .def("update", &update_scalar, py::arg("r"), py::arg("y"), py::arg("feedforward") = 0.0,
            py::arg("velocity") = py::none(),
            "One step of a 1-axis Pid: setpoint r, measurement y -> command (float)")
@@ -136,8 +137,8 @@ void bind_pid(py::module_& m) {
           "set_manual",
           [](Pid& pid, const VectorIn& u) {
             if (!pid.set_manual(u)) {
-              throw py::value_error("set_manual(): u needs " + std::to_string(pid.size()) +
-                                    " finite values");
+              throw ArgumentError("set_manual(): u needs " + std::to_string(pid.size()) +
+                                  " finite values");
             }
           },
           py::arg("u"), "Manual mode with output u; set_auto() resumes without a step")
@@ -147,29 +148,40 @@ void bind_pid(py::module_& m) {
           "set_gains",
           [](Pid& pid, const VectorIn& kp, const VectorIn& ki, const VectorIn& kd) {
             if (!pid.set_gains(kp, ki, kd)) {
-              throw py::value_error(
+              throw ArgumentError(
                   "set_gains(): kp, ki, kd need " + std::to_string(pid.size()) +
-                  " finite values each (and kp != 0 where N sets the derivative filter)");
+                  " finite values each (and kp != 0 where n_filter sets the derivative filter)");
             }
           },
           py::arg("kp"), py::arg("ki"), py::arg("kd"), "New parallel gains, bumpless")
-      .def_property_readonly("n", &Pid::size, "Number of axes")
-      .def_property_readonly("dt", &Pid::dt_s, "Sample period [s]")
+      .def_property_readonly("size", &Pid::size, "Number of axes")
+      .def_property_readonly("dt_s", &Pid::dt_s, "Sample period [s]")
       // A copy: a reference would let Python resize vectors under the running controller.
       .def_property_readonly("params", [](const Pid& p) -> PidParams { return p.params(); },
                              "The PidParams in use (a copy)")
-      .def_property_readonly("kp", [](const Pid& p) -> Vector { return p.params().kp; })
-      .def_property_readonly("ki", [](const Pid& p) -> Vector { return p.params().ki; })
-      .def_property_readonly("kd", [](const Pid& p) -> Vector { return p.params().kd; })
-      .def_property_readonly("tf", [](const Pid& p) -> Vector { return p.tf_s(); },
+      .def_property_readonly("kp", [](const Pid& p) -> Vector { return p.params().kp; },
+                             "Proportional gain per axis in use [u/y]")
+      .def_property_readonly("ki", [](const Pid& p) -> Vector { return p.params().ki; },
+                             "Integral gain per axis in use [u/(y s)]")
+      .def_property_readonly("kd", [](const Pid& p) -> Vector { return p.params().kd; },
+                             "Derivative gain per axis in use [u s/y]")
+      .def_property_readonly("tf_s", [](const Pid& p) -> Vector { return p.tf_s(); },
                              "Derivative filter time constant in use [s]")
-      .def_property_readonly("tt", [](const Pid& p) -> Vector { return p.tt_s(); },
+      .def_property_readonly("tt_s", [](const Pid& p) -> Vector { return p.tt_s(); },
                              "Tracking time in use [s] (inf: nothing to track)")
-      .def_property_readonly("output", [](const Pid& p) -> Vector { return p.output(); })
-      .def_property_readonly("proportional",
-                             [](const Pid& p) -> Vector { return p.proportional(); })
-      .def_property_readonly("integral", [](const Pid& p) -> Vector { return p.integral(); })
-      .def_property_readonly("derivative", [](const Pid& p) -> Vector { return p.derivative(); });
+      .def_property_readonly("output", [](const Pid& p) -> Vector { return p.output(); },
+                             "Last command per axis [u]")
+      .def_property_readonly("proportional", [](const Pid& p) -> Vector { return p.proportional(); },
+                             "Last P term per axis [u]")
+      .def_property_readonly("integral", [](const Pid& p) -> Vector { return p.integral(); },
+                             "Integrator per axis [u], already advanced for the next sample")
+      .def_property_readonly("derivative", [](const Pid& p) -> Vector { return p.derivative(); },
+                             "Last D term per axis [u]");
+  // The names of servoloop 0.1.0, before the C++ spelling was adopted.
+  def_deprecated_alias(pid, "n", "size");
+  def_deprecated_alias(pid, "dt", "dt_s");
+  def_deprecated_alias(pid, "tf", "tf_s");
+  def_deprecated_alias(pid, "tt", "tt_s");
 }
 
 }  // namespace

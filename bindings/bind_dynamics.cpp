@@ -6,6 +6,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <variant>
@@ -26,6 +27,8 @@ namespace {
 using namespace servoloop::dynamics;
 using Vec = Eigen::VectorXd;
 using LinkRef = std::variant<std::size_t, std::string>;
+// A per-joint (or per-input) value: one number for all, or one entry each.
+using PerJoint = std::variant<double, Vec>;
 
 Vec sized(const Model& m, const Vec& v, const char* name) {
   if (v.size() != static_cast<Eigen::Index>(m.nv())) {
@@ -33,6 +36,21 @@ Vec sized(const Model& m, const Vec& v, const char* name) {
                       " entries, the model has nv = " + std::to_string(m.nv()));
   }
   return v;
+}
+
+// value broadcast to n entries (a scalar) or checked to have n (an array).
+Vec broadcast(const PerJoint& value, Eigen::Index n, const char* name, const char* what) {
+  if (const double* scalar = std::get_if<double>(&value)) return Vec::Constant(n, *scalar);
+  const Vec& v = std::get<Vec>(value);
+  if (v.size() != n) {
+    throw ConfigError(std::string("dynamics: ") + name + " has " + std::to_string(v.size()) +
+                      " entries, expected a number or " + std::to_string(n) + " (" + what + ")");
+  }
+  return v;
+}
+
+Vec per_joint(const Model& m, const PerJoint& value, const char* name) {
+  return broadcast(value, static_cast<Eigen::Index>(m.nv()), name, "model.nv");
 }
 
 std::size_t link_of(const Model& m, const LinkRef& link) {
@@ -154,13 +172,22 @@ void bind_algorithms(py::module_& d) {
 void bind_controllers(py::module_& d) {
   py::class_<ComputedTorque>(d, "ComputedTorque",
                              "tau = M(q)(qdd_d + Kd e' + Kp e) + C qd + g: error poles of s^2 + Kd s + Kp")
-      .def(py::init<Model, Vec, Vec>(), "model"_a, "kp"_a, "kd"_a)
+      .def(py::init([](Model m, const PerJoint& kp, const PerJoint& kd) {
+             Vec p = per_joint(m, kp, "kp"), d = per_joint(m, kd, "kd");
+             return std::make_unique<ComputedTorque>(std::move(m), std::move(p), std::move(d));
+           }),
+           "model"_a, "kp"_a, "kd"_a, "kp [1/s^2], kd [1/s]: one number for every joint or one per joint")
       .def("update", [](ComputedTorque& c, const Vec& q, const Vec& qd, const Vec& q_d, const Vec& qd_d,
                         const Vec& qdd_d) { return Vec(c.update(q, qd, q_d, qd_d, qdd_d)); },
            "q"_a, "qd"_a, "q_d"_a, "qd_d"_a, "qdd_d"_a, "torque [N m|N]; zeros and ok=False on bad input")
       .def_property_readonly("ok", &ComputedTorque::ok);
   py::class_<GravityPd>(d, "GravityPd", "tau = g(q) + Kp (q_d - q) + Kd (qd_d - qd)")
-      .def(py::init<Model, Vec, Vec>(), "model"_a, "kp"_a, "kd"_a)
+      .def(py::init([](Model m, const PerJoint& kp, const PerJoint& kd) {
+             Vec p = per_joint(m, kp, "kp"), d = per_joint(m, kd, "kd");
+             return std::make_unique<GravityPd>(std::move(m), std::move(p), std::move(d));
+           }),
+           "model"_a, "kp"_a, "kd"_a,
+           "kp [N m/rad|N/m], kd [N m s/rad|N s/m]: one number for every joint or one per joint")
       .def("update", [](GravityPd& c, const Vec& q, const Vec& qd, const Vec& q_d, const Vec& qd_d) {
              return Vec(c.update(q, qd, q_d, qd_d));
            }, "q"_a, "qd"_a, "q_d"_a, "qd_d"_a)
@@ -181,7 +208,7 @@ void bind_controllers(py::module_& d) {
   py::class_<PyFl>(d, "FeedbackLinearization",
                    "u = g(x)^-1 (v - f(x)) for y' = f(x) + g(x) u; u = 0 and status singular when g is near singular")
       .def(py::init([](Eigen::Index n, Eigen::Index m, py::function f, py::function g, double min_sv,
-                       double max_cond, std::optional<Vec> u_max) {
+                       double max_cond, const std::optional<PerJoint>& u_max) {
              PyFl p;
              auto err = p.error;
              // Python exceptions cannot cross the noexcept update(): poison the value, keep the
@@ -206,7 +233,8 @@ void bind_controllers(py::module_& d) {
                  out.setConstant(NAN);
                }
              };
-             p.fl.emplace(n, m, drift, input, FeedbackLinearizationParams{min_sv, max_cond, u_max.value_or(Vec())});
+             Vec bound = u_max ? broadcast(*u_max, m, "u_max", "input_dim") : Vec();
+             p.fl.emplace(n, m, drift, input, FeedbackLinearizationParams{min_sv, max_cond, std::move(bound)});
              return p;
            }),
            "state_dim"_a, "input_dim"_a, "f"_a, "g"_a, "min_singular_value"_a = 1e-9, "max_condition"_a = 1e9,

@@ -8,6 +8,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -35,6 +36,9 @@ using namespace py::literals;
 namespace {
 
 using namespace servoloop::control;
+using servoloop::bindings::ArgumentError;
+using servoloop::bindings::def_deprecated_alias;
+using servoloop::bindings::warn_deprecated;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 constexpr double kInf = std::numeric_limits<double>::infinity();
 
@@ -70,13 +74,26 @@ py::array_t<double> sample_many(const Trajectory& tr, const Array& t) {
 }
 
 std::vector<double> to_vector(const Array& x, const char* what) {
-  if (x.ndim() != 1) throw py::value_error(std::string(what) + " must be a 1-D array");
+  if (x.ndim() != 1) throw ArgumentError(std::string(what) + " must be a 1-D array");
   return {x.data(), x.data() + x.size()};
 }
 
 Eigen::VectorXd to_eigen(const Array& x, const char* what) {
   const std::vector<double> v = to_vector(x, what);
   return Eigen::Map<const Eigen::VectorXd>(v.data(), static_cast<Eigen::Index>(v.size()));
+}
+
+// A per-joint value: a number (0-d) broadcast to n joints, or a 1-D array of n entries.
+Eigen::VectorXd per_joint(const Array& x, py::ssize_t n, const char* what) {
+  if (x.ndim() == 0) return Eigen::VectorXd::Constant(n, x.data()[0]);
+  Eigen::VectorXd v = to_eigen(x, what);
+  if (v.size() != n) {
+    std::string message = what;
+    message += " has " + std::to_string(v.size()) + " entries, another coefficient has ";
+    message += std::to_string(n);
+    throw ArgumentError(message);
+  }
+  return v;
 }
 
 // (b, a) in scipy's convention from a first-order or biquad section.
@@ -94,8 +111,8 @@ py::tuple biquad_ba(const Biquad& f) {
 
 BiquadCoefficients biquad_from_ba(const Array& b, const Array& a) {
   const auto bv = to_vector(b, "b"), av = to_vector(a, "a");
-  if (bv.size() != 3 || av.size() != 3) throw py::value_error("b and a must have 3 entries each");
-  if (av[0] == 0.0 || !std::isfinite(av[0])) throw py::value_error("a[0] must be finite and nonzero");
+  if (bv.size() != 3 || av.size() != 3) throw ArgumentError("b and a must have 3 entries each");
+  if (av[0] == 0.0 || !std::isfinite(av[0])) throw ArgumentError("a[0] must be finite and nonzero");
   return {bv[0] / av[0], bv[1] / av[0], bv[2] / av[0], av[1] / av[0], av[2] / av[0]};
 }
 
@@ -252,8 +269,13 @@ void bind_limiters(py::module_& m) {
   bind_update<Saturation>(sat, "Saturated x; non-finite x holds the output");
 
   py::class_<RateLimiter> rl(m, "RateLimiter", "Output rises at most at rise_rate, falls at fall_rate");
-  rl.def(py::init<double, double, double, double>(), "rise_rate"_a, "fall_rate"_a, "dt"_a,
-         "initial"_a = 0.0)
+  rl.def(py::init<double, double, double, double>(), "rise_rate"_a, "fall_rate"_a, "dt_s"_a,
+         "initial"_a = 0.0, "rise_rate, fall_rate [u/s], sample period dt_s [s], initial output")
+      .def(py::init([](double rise, double fall, double dt, double initial) {
+             warn_deprecated("RateLimiter(dt=...) is deprecated: use dt_s=");
+             return RateLimiter(rise, fall, dt, initial);
+           }), "rise_rate"_a, "fall_rate"_a, py::kw_only(), "dt"_a, "initial"_a = 0.0,
+           "Deprecated spelling dt of dt_s")
       .def("reset", &RateLimiter::reset, "y"_a = 0.0)
       .def_property_readonly("output", &RateLimiter::output)
       .def_property_readonly("limited", &RateLimiter::limited)
@@ -262,9 +284,14 @@ void bind_limiters(py::module_& m) {
       .def_property_readonly("fall_rate", &RateLimiter::fall_rate);
   bind_update<RateLimiter>(rl, "One sample; non-finite x holds the output");
 
-  py::class_<JerkLimitedFilter>(m, "JerkLimitedFilter", "Online jerk-limited setpoint filter")
-      .def(py::init<const MotionLimits&, double, double>(), "limits"_a, "dt"_a,
-           "initial_position"_a = 0.0)
+  py::class_<JerkLimitedFilter> jf(m, "JerkLimitedFilter", "Online jerk-limited setpoint filter");
+  jf.def(py::init<const MotionLimits&, double, double>(), "limits"_a, "dt_s"_a,
+           "initial_position"_a = 0.0, "limits, sample period dt_s [s], initial position")
+      .def(py::init([](const MotionLimits& limits, double dt, double initial) {
+             warn_deprecated("JerkLimitedFilter(dt=...) is deprecated: use dt_s=");
+             return JerkLimitedFilter(limits, dt, initial);
+           }), "limits"_a, py::kw_only(), "dt"_a, "initial_position"_a = 0.0,
+           "Deprecated spelling dt of dt_s")
       .def("update", &JerkLimitedFilter::update, "target"_a, "One sample towards target")
       .def("update", [](JerkLimitedFilter& f, const Array& targets) {
         std::vector<TrajectorySample> s(static_cast<std::size_t>(targets.size()));
@@ -280,28 +307,43 @@ void bind_limiters(py::module_& m) {
       .def_property_readonly("time_to_target", &JerkLimitedFilter::time_to_target)
       .def_property_readonly("rejected_count", &JerkLimitedFilter::rejected_count)
       .def_property_readonly("limits", &JerkLimitedFilter::limits)
-      .def_property_readonly("dt", &JerkLimitedFilter::dt_s);
+      .def_property_readonly("dt_s", &JerkLimitedFilter::dt_s, "Sample period [s]");
+  def_deprecated_alias(jf, "dt", "dt_s");  // the name before the C++ spelling was adopted
 }
 
 void bind_filters(py::module_& m) {
   py::class_<FirstOrderLowPass> lp(m, "FirstOrderLowPass", "First-order low-pass");
   lp.def_static("from_cutoff", [](double fc, double dt, const std::string& d) {
         return FirstOrderLowPass::from_cutoff(fc, dt, parse_low_pass_discretization(d));
-      }, "cutoff_hz"_a, "dt"_a, "discretization"_a = "tustin")
+      }, "cutoff_hz"_a, "dt_s"_a, "discretization"_a = "tustin",
+      "cutoff_hz [Hz], sample period dt_s [s], discretization 'tustin' | 'zoh' | 'forward_euler'")
+      .def_static("from_cutoff", [](double fc, double dt, const std::string& d) {
+        warn_deprecated("FirstOrderLowPass.from_cutoff(dt=...) is deprecated: use dt_s=");
+        return FirstOrderLowPass::from_cutoff(fc, dt, parse_low_pass_discretization(d));
+      }, "cutoff_hz"_a, py::kw_only(), "dt"_a, "discretization"_a = "tustin",
+      "Deprecated spelling dt of dt_s")
       .def_static("from_time_constant", [](double tau, double dt, const std::string& d) {
         return FirstOrderLowPass::from_time_constant(tau, dt, parse_low_pass_discretization(d));
-      }, "tau"_a, "dt"_a, "discretization"_a = "tustin")
+      }, "tau_s"_a, "dt_s"_a, "discretization"_a = "tustin",
+      "time constant tau_s [s], sample period dt_s [s], discretization")
+      .def_static("from_time_constant", [](double tau, double dt, const std::string& d) {
+        warn_deprecated("FirstOrderLowPass.from_time_constant(tau=..., dt=...) is deprecated: "
+                        "use tau_s=, dt_s=");
+        return FirstOrderLowPass::from_time_constant(tau, dt, parse_low_pass_discretization(d));
+      }, py::kw_only(), "tau"_a, "dt"_a, "discretization"_a = "tustin",
+      "Deprecated spellings tau, dt of tau_s, dt_s")
       .def("reset", &FirstOrderLowPass::reset, "x"_a = 0.0)
       .def_property_readonly("output", &FirstOrderLowPass::output)
       .def_property_readonly("pole", &FirstOrderLowPass::pole)
       .def_property_readonly("coefficients", &first_order_ba, "(b, a) as scipy.signal uses them")
       .def_property_readonly("cutoff_hz", &FirstOrderLowPass::cutoff_hz)
-      .def_property_readonly("dt", &FirstOrderLowPass::dt_s)
+      .def_property_readonly("dt_s", &FirstOrderLowPass::dt_s, "Sample period [s]")
       .def_property_readonly("discretization", [](const FirstOrderLowPass& f) {
         return std::string(to_string(f.discretization()));
       })
       .def_property_readonly("rejected_count", &FirstOrderLowPass::rejected_count);
   bind_update<FirstOrderLowPass>(lp, "One sample; non-finite x holds the output");
+  def_deprecated_alias(lp, "dt", "dt_s");  // the name before the C++ spelling was adopted
 
   py::class_<MovingAverage> ma(m, "MovingAverage", "Mean of the last `window` samples");
   ma.def(py::init<std::size_t>(), "window"_a)
@@ -314,8 +356,18 @@ void bind_filters(py::module_& m) {
   py::class_<Biquad> bq(m, "Biquad", "Second-order section, direct form II transposed");
   bq.def(py::init([](const Array& b, const Array& a) { return Biquad(biquad_from_ba(b, a)); }),
          "b"_a, "a"_a, "From scipy-style (b, a) of 3 entries each (normalised by a[0])")
-      .def_static("butterworth_low_pass", &Biquad::butterworth_low_pass, "cutoff_hz"_a, "dt"_a)
-      .def_static("notch", &Biquad::notch, "center_hz"_a, "q"_a, "dt"_a)
+      .def_static("butterworth_low_pass", &Biquad::butterworth_low_pass, "cutoff_hz"_a, "dt_s"_a,
+                  "Butterworth low-pass: cutoff_hz [Hz], sample period dt_s [s]")
+      .def_static("butterworth_low_pass", [](double fc, double dt) {
+        warn_deprecated("Biquad.butterworth_low_pass(dt=...) is deprecated: use dt_s=");
+        return Biquad::butterworth_low_pass(fc, dt);
+      }, "cutoff_hz"_a, py::kw_only(), "dt"_a, "Deprecated spelling dt of dt_s")
+      .def_static("notch", &Biquad::notch, "center_hz"_a, "q"_a, "dt_s"_a,
+                  "Notch: center_hz [Hz], quality q, sample period dt_s [s]")
+      .def_static("notch", [](double center, double q, double dt) {
+        warn_deprecated("Biquad.notch(dt=...) is deprecated: use dt_s=");
+        return Biquad::notch(center, q, dt);
+      }, "center_hz"_a, "q"_a, py::kw_only(), "dt"_a, "Deprecated spelling dt of dt_s")
       .def("reset", &Biquad::reset, "x"_a = 0.0)
       .def_property_readonly("output", &Biquad::output)
       .def_property_readonly("coefficients", &biquad_ba, "(b, a) as scipy.signal uses them")
@@ -323,7 +375,11 @@ void bind_filters(py::module_& m) {
       .def_property_readonly("zeros", [](const Biquad& f) { return complex_pair(f.zeros()); })
       .def("magnitude", [](const Biquad& f, const Array& hz, double dt) {
         return map_array(hz, [&](double x) { return f.magnitude(x, dt); });
-      }, "frequency_hz"_a, "dt"_a, "|H| at each frequency [Hz]")
+      }, "frequency_hz"_a, "dt_s"_a, "|H| at each frequency [Hz], sample period dt_s [s]")
+      .def("magnitude", [](const Biquad& f, const Array& hz, double dt) {
+        warn_deprecated("Biquad.magnitude(dt=...) is deprecated: use dt_s=");
+        return map_array(hz, [&](double x) { return f.magnitude(x, dt); });
+      }, "frequency_hz"_a, py::kw_only(), "dt"_a, "Deprecated spelling dt of dt_s")
       .def_property_readonly("rejected_count", &Biquad::rejected_count);
   bind_update<Biquad>(bq, "One sample; non-finite x holds the output");
 }
@@ -337,7 +393,7 @@ void bind_feedforward(py::module_& m) {
                                   const Array& qdd) {
         Eigen::VectorXd tau(model.dof());
         if (!feedforward(model, to_eigen(q, "q"), to_eigen(qd, "qd"), to_eigen(qdd, "qdd"), tau)) {
-          throw py::value_error("q, qd and qdd must each have dof = " +
+          throw ArgumentError("q, qd and qdd must each have dof = " +
                                 std::to_string(model.dof()) + " entries");
         }
         return tau;
@@ -346,10 +402,12 @@ void bind_feedforward(py::module_& m) {
   py::class_<PerJointModel, InverseDynamicsModel>(
       m, "PerJointModel", "tau_i = M_i qdd_i + b_i qd_i + c_i sign(qd_i)")
       .def(py::init([](const Array& inertia, const Array& viscous, const Array& coulomb) {
-             return PerJointModel(to_eigen(inertia, "inertia"), to_eigen(viscous, "viscous"),
-                                  to_eigen(coulomb, "coulomb"));
+             const py::ssize_t n = std::max({inertia.size(), viscous.size(), coulomb.size()});
+             return PerJointModel(per_joint(inertia, n, "inertia"),
+                                  per_joint(viscous, n, "viscous"), per_joint(coulomb, n, "coulomb"));
            }),
-           "inertia"_a, "viscous"_a, "coulomb"_a)
+           "inertia"_a, "viscous"_a, "coulomb"_a,
+           "Per joint [kg m^2, N m s/rad, N m]; a number applies to every joint (the arrays set dof)")
       .def_property_readonly("inertia", &PerJointModel::inertia)
       .def_property_readonly("viscous", &PerJointModel::viscous)
       .def_property_readonly("coulomb", &PerJointModel::coulomb);
@@ -358,7 +416,7 @@ void bind_feedforward(py::module_& m) {
                           const Array& qdd) {
     Eigen::VectorXd u(model.dof());
     if (!feedforward(model, to_eigen(q, "q_d"), to_eigen(qd, "qd_d"), to_eigen(qdd, "qdd_d"), u)) {
-      throw py::value_error("q_d, qd_d and qdd_d must each have model.dof = " +
+      throw ArgumentError("q_d, qd_d and qdd_d must each have model.dof = " +
                             std::to_string(model.dof()) + " entries");
     }
     return u;

@@ -8,8 +8,10 @@ install(TARGETS servoloop ${SERVOLOOP_AREAS} EXPORT servoloopTargets COMPONENT d
 install(DIRECTORY cpp/include/servoloop DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT dev)
 set(SERVOLOOP_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/servoloop)
 install(EXPORT servoloopTargets NAMESPACE servoloop:: DESTINATION ${SERVOLOOP_CMAKE_DIR} COMPONENT dev)
+set(SERVOLOOP_INSTALL_DATA_DIR ${CMAKE_INSTALL_DATADIR}/servoloop)
 configure_package_config_file(cmake/servoloopConfig.cmake.in
-  ${CMAKE_CURRENT_BINARY_DIR}/servoloopConfig.cmake INSTALL_DESTINATION ${SERVOLOOP_CMAKE_DIR})
+  ${CMAKE_CURRENT_BINARY_DIR}/servoloopConfig.cmake INSTALL_DESTINATION ${SERVOLOOP_CMAKE_DIR}
+  PATH_VARS SERVOLOOP_INSTALL_DATA_DIR)
 write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/servoloopConfigVersion.cmake
   COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_CURRENT_BINARY_DIR}/servoloopConfig.cmake
@@ -22,11 +24,20 @@ if(SERVOLOOP_BUILD_APPS)
   else()
     install(TARGETS servoloopd servoloop-sim RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR} COMPONENT apps)
   endif()
-  # The daemon's systemd unit and sysusers file go to <prefix>/share/servoloop/systemd; from a wheel
-  # that prefix is the environment's (sys.prefix), as bin/ is for the executables (docs/deploy.md).
-  if(DEFINED SKBUILD_DATA_DIR)
-    install(DIRECTORY share/systemd DESTINATION ${SKBUILD_DATA_DIR}/${CMAKE_INSTALL_DATADIR}/servoloop COMPONENT apps)
-  else()
-    install(DIRECTORY share/systemd DESTINATION ${CMAKE_INSTALL_DATADIR}/servoloop COMPONENT apps)
-  endif()
+endif()
+
+# The data files (share/: the ODrive DBC, the simulated drive's EDS, servoloopd's systemd unit):
+# <prefix>/share/servoloop for the SDK and the executables, where the package config's
+# servoloop_DATA_DIR points, and inside the Python package (servoloop/share) in a wheel, where
+# importlib.resources finds them (servoloop.resources).
+set(SERVOLOOP_DATA_DIRS share/dbc share/eds share/systemd)
+set(data_components dev)
+if(SERVOLOOP_BUILD_APPS AND NOT DEFINED SKBUILD)  # in a wheel the package carries them
+  list(APPEND data_components apps)
+endif()
+foreach(component ${data_components})
+  install(DIRECTORY ${SERVOLOOP_DATA_DIRS} DESTINATION ${SERVOLOOP_INSTALL_DATA_DIR} COMPONENT ${component})
+endforeach()
+if(SERVOLOOP_BUILD_PYTHON)
+  install(DIRECTORY ${SERVOLOOP_DATA_DIRS} DESTINATION servoloop/share COMPONENT python)
 endif()

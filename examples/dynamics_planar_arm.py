@@ -81,7 +81,7 @@ def main() -> None:
     # PID per joint without a model; gains of the same bandwidth on the arm's largest inertia
     # at the start pose (M11 ~ 1.9 kg m^2), integral to remove the gravity offset.
     inertia = dyn.crba(model, Q0)[0, 0]
-    pid = Pid(kp=inertia * OMEGA**2, ki=inertia * OMEGA**3 / 4, kd=inertia * 2 * OMEGA, dt=DT, n=2)
+    pid = Pid(kp=inertia * OMEGA**2, ki=inertia * OMEGA**3 / 4, kd=inertia * 2 * OMEGA, dt_s=DT, size=2)
 
     results = {
         "computed torque": simulate(plant, lambda q, qd, p, v, a: ct.update(q, qd, p, v, a), traj),

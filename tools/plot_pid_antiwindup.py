@@ -27,8 +27,8 @@ STRATEGIES = ("none", "clamp", "back_calculation")
 def simulate(anti_windup: str):
     from servoloop.control import Pid
 
-    pid = Pid.from_standard(5.0, 0.5, 0.1, N=10, dt=H, b=1.0, c=0.0, output_limits=(-1.2, 1.2),
-                            anti_windup=anti_windup)
+    pid = Pid.from_standard(5.0, 0.5, 0.1, n_filter=10, dt_s=H, b=1.0, c=0.0, output_min=-1.2,
+                            output_max=1.2, anti_windup=anti_windup)
     a, b = math.exp(-H), 1.0 - math.exp(-H)  # exact ZOH of 1/(s+1)
     steps = int(round(DURATION / H)) + 1
     t, y, u = np.arange(steps) * H, np.zeros(steps), np.zeros(steps)
@@ -37,7 +37,7 @@ def simulate(anti_windup: str):
         y[k] = x
         u[k] = pid.update(1.0, x)
         x = a * x + b * u[k]
-    return t, y, u, pid.tt[0]
+    return t, y, u, pid.tt_s[0]
 
 
 def metrics(t, y):

@@ -15,9 +15,10 @@ DEBIAN_PACKAGES=(
   libeigen3-dev libgtest-dev libgmock-dev nlohmann-json3-dev libtomlplusplus-dev libtinyxml2-dev
   can-utils iproute2 kmod user-mode-linux systemd
 )
-PYTHON_BUILD=("scikit-build-core>=0.8" "pybind11>=2.12")
+PYTHON_BUILD=("scikit-build-core>=0.10" "pybind11>=2.12" "cmeel-eigen>=3.4")
 PYTHON_TEST=("pytest>=7" "python-can>=4.2" "cantools>=39" "matplotlib>=3.5" "simple-pid>=2" "numpy>=1.22"
-             "scipy>=1.9" "control>=0.9.4" "ruckig>=0.9" "canopen>=2.2" "pin>=3")
+             "scipy>=1.9" "control>=0.9.4" "ruckig>=0.9" "canopen>=2.2" "pin>=3"
+             "mcap>=1.1" "pyarrow>=10" "rich>=12" "jsonschema>=4")
 
 log() { printf '\033[1msetup:\033[0m %s\n' "$*"; }
 

@@ -3,14 +3,18 @@
 The compiled core lives in :mod:`servoloop._core`; this package adds the CLI (``servoloop``),
 the daemon client, the demo and thin Python wrappers. Submodules: ``control`` (PID), ``lti``
 (linear systems), ``trajectory``, ``vcan`` (the virtual-CAN harness), ``client`` (daemon socket
-client). The pure-Python parts (client, vcan) import without the compiled core.
+client), ``resources`` (the installed DBC, EDS and systemd files). The pure-Python parts
+(client, vcan, resources) import without the compiled core.
 """
 
 from __future__ import annotations
 
-__all__ = ["__version__", "load_config", "parse_config", "ConfigError", "Error"]
+__all__ = ["__version__", "load_config", "parse_config", "Error", "ConfigError", "CanError",
+           "ProtocolError", "RealtimeError", "ArgumentError"]
 
-_CORE_NAMES = set(__all__)
+# The whole exception tree (docs/python_api.md); servoloop.TimeoutError is left out of __all__ so
+# that `from servoloop import *` does not shadow the builtin TimeoutError.
+_CORE_NAMES = set(__all__) | {"TimeoutError"}
 
 
 def __getattr__(name: str):

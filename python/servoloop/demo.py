@@ -148,7 +148,7 @@ def run_session(out_dir: Path) -> dict:
         client.wait_for_socket(str(socket_path), timeout=20, proc=daemon)
         with client.Client(str(socket_path)) as c:
             time.sleep(HOLD_BEFORE_S)
-            c.set_position(JOINT, STEP_RAD)
+            c.set_setpoint(JOINT, STEP_RAD)
             time.sleep(RECORD_AFTER_S)
             status = c.status()
         daemon_out = _stop(daemon)
@@ -283,22 +283,26 @@ def format_report(r: Report) -> str:
     return "\n".join(f"  {k:<{width}}  {v}" for k, v in rows)
 
 
-def main(out_dir: str, inside: bool = False) -> int:
+def main(out_dir: str, inside: bool = False, quiet: bool = False) -> tuple[int, dict | None]:
+    """Run the demo: (exit status, the report as a dict, or None when the run on vcan failed).
+    Prints the report unless quiet; `inside` is the half that runs on vcan (no report)."""
     from . import vcan
 
     out = Path(out_dir).resolve()
     if inside or vcan.has_vcan(["vcan0"]):
         run_session(out)
         if inside:
-            return 0
+            return 0, None
     else:
         rc = vcan.run([sys.executable, "-m", "servoloop.cli", "demo", "--inside", "--out", str(out)], count=1,
                       timeout=300)
         if rc != 0:
-            print(f"servoloop demo: the run on vcan failed (exit {rc})", file=sys.stderr)
-            return rc
+            if not quiet:
+                print(f"servoloop demo: the run on vcan failed (exit {rc})", file=sys.stderr)
+            return rc, None
     report = analyze(out)
-    print("servoloop demo: one MIT-mode motor (servoloop-sim) under servoloopd over SocketCAN")
-    print(format_report(report))
-    print(f"  files: {out}/telemetry.csv, {out}/demo.png, {out}/report.json")
-    return 0 if report.settled else 1
+    if not quiet:
+        print("servoloop demo: one MIT-mode motor (servoloop-sim) under servoloopd over SocketCAN")
+        print(format_report(report))
+        print(f"  files: {out}/telemetry.csv, {out}/demo.png, {out}/report.json")
+    return (0 if report.settled else 1), asdict(report)

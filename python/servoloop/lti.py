@@ -19,10 +19,12 @@ from typing import Any, Callable, Optional, Sequence
 
 import numpy as np
 
+from servoloop._core import ArgumentError
 from servoloop._core import lti as _lti
 
 __all__ = [
-    "StateSpace", "ss", "DesignError", "poles", "is_stable", "equilibrium", "setpoint_response",
+    "StateSpace", "ss", "DesignError", "ArgumentError", "poles", "is_stable", "equilibrium",
+    "setpoint_response",
     "feedforward", "ctrb", "obsv", "is_controllable", "is_observable", "is_stabilizable",
     "is_detectable", "uncontrollable_modes", "unobservable_modes", "pbh_margin", "poly", "acker",
     "place", "care", "dare", "care_residual", "dare_residual", "lyap", "dlyap", "lqr", "dlqr",
@@ -211,9 +213,9 @@ def dare(A: Any, B: Any, Q: Any, R: Any = None, S: Any = None, E: Any = None,
 
 def _no_descriptor(E: Any, stabilizing: bool) -> None:
     if E is not None and not np.allclose(_mat(E), np.eye(_mat(E).shape[0])):
-        raise ValueError("servoloop.lti: descriptor systems (E != I) are not supported")
+        raise ArgumentError("servoloop.lti: descriptor systems (E != I) are not supported")
     if not stabilizing:
-        raise ValueError("servoloop.lti: only the stabilizing solution is computed")
+        raise ArgumentError("servoloop.lti: only the stabilizing solution is computed")
 
 
 def care_residual(A: Any, B: Any, Q: Any, R: Any, X: Any, S: Any = None) -> float:
@@ -241,9 +243,9 @@ def _lq_args(args: Sequence[Any], want_discrete: bool, name: str):
     if len(args) and hasattr(args[0], "A"):
         s = ss(args[0])
         if want_discrete and s.dt is None:
-            raise ValueError(f"{name}: the system must be discrete")
+            raise ArgumentError(f"{name}: the system must be discrete")
         if not want_discrete and s.dt is not None:
-            raise ValueError(f"{name}: the system must be continuous (use dlqr)")
+            raise ArgumentError(f"{name}: the system must be continuous (use dlqr)")
         A, B, rest = _mat(s.A), _mat(s.B), list(args[1:])
     else:
         if len(args) < 4:
@@ -261,7 +263,7 @@ def _with_integral_action(A, B, C_int):
     C_int = _mat(C_int)
     n, m, k = A.shape[0], B.shape[1], C_int.shape[0]
     if C_int.shape[1] != n:
-        raise ValueError("integral_action must have as many columns as there are states")
+        raise ArgumentError("integral_action must have as many columns as there are states")
     Aa = np.block([[A, np.zeros((n, k))], [C_int, np.zeros((k, k))]])
     Ba = np.vstack([B, np.zeros((k, m))])
     return Aa, Ba
@@ -276,7 +278,7 @@ def lqr(*args: Any, integral_action: Any = None, method: Optional[str] = None, *
         raise TypeError(f"lqr: unexpected keywords {sorted(kw)}")
     if integral_action is not None:
         if not hasattr(args[0], "A"):
-            raise ValueError("lqr: integral_action needs the system form lqr(sys, Q, R)")
+            raise ArgumentError("lqr: integral_action needs the system form lqr(sys, Q, R)")
         A, B = _with_integral_action(A, B, integral_action)
     return _lti.lqr(A, B, Q, R, N)
 
@@ -351,7 +353,7 @@ def linearize(f: Callable, x0: Any, u0: Any = None, step: Optional[float] = None
 
     f0 = g(z0)
     if f0.size != n:
-        raise ValueError(f"linearize: f(x, u) must return {n} entries (one per state), got {f0.size}")
+        raise ArgumentError(f"linearize: f(x, u) must return {n} entries (one per state), got {f0.size}")
     J = np.empty((n, n + m))
     for j in range(n + m):
         h0 = step if step is not None else 0.1 * max(1.0, abs(z0[j]))
@@ -392,10 +394,11 @@ def _ridders(g: Callable, z0: np.ndarray, j: int, h: float, shrink: float = 1.4,
 
 
 def lsim(sys: Any, U: Any = 0.0, T: Any = None, X0: Any = None) -> tuple:
-    """(y, x) for inputs held between the times T (exact zero-order hold); rows are time points."""
+    """(yout, T, xout) as python-control's ``control.matlab.lsim``: rows are time points, yout is
+    1-D for a SISO system; inputs are held between the times T (exact zero-order hold)."""
     s = ss(sys)
     if T is None:
-        raise ValueError("lsim: T (time points) is required")
+        raise ArgumentError("lsim: T (time points) is required")
     T = _vec(T)
     U = np.asarray(U, dtype=float)
     if U.ndim == 0:
@@ -403,22 +406,125 @@ def lsim(sys: Any, U: Any = 0.0, T: Any = None, X0: Any = None) -> tuple:
     elif U.ndim == 1:
         U = U.reshape(-1, 1) if s.ninputs == 1 else U.reshape(1, -1).repeat(T.size, 0)
     X0 = None if X0 is None else _vec(X0)
-    return _lti.lsim(s, np.ascontiguousarray(U), T, X0)
+    y, x = _lti.lsim(s, np.ascontiguousarray(U), T, X0)
+    if s.ninputs == 1 and s.noutputs == 1:
+        y = y[:, 0]
+    return y, T, x
 
 
-def step_info(sys: Any, SettlingTimeThreshold: float = 0.02,
-              RiseTimeLimits: tuple = (0.1, 0.9)) -> Any:
-    """python-control's step_info keys on the exact continuous step response (root finding).
+_STEP_KEYS = ("RiseTime", "SettlingTime", "SettlingMin", "SettlingMax", "Overshoot", "Undershoot",
+              "Peak", "PeakTime", "SteadyStateValue")
 
-    SISO: a dict; MIMO: a list (outputs) of lists (inputs) of dicts. PeakTime is inf when the
-    peak is only approached (a response without overshoot); python-control then reports the end
-    of its time grid.
+# python-control's keyword aliases of step_info (its canonical name -> the alias it accepts).
+_STEP_INFO_ALIASES = {"timepts": "T", "timepts_num": "T_num", "final_output": "yfinal"}
+
+
+def _alias(kwargs: dict, name: str, value: Any) -> Any:
+    """value, or the python-control alias of `name` popped from kwargs (not both)."""
+    alias = _STEP_INFO_ALIASES[name]
+    if alias not in kwargs:
+        return value
+    if value is not None:
+        raise TypeError(f"step_info: give {name} or {alias}, not both")
+    return kwargs.pop(alias)
+
+
+def _samples_step_info(T: np.ndarray, y: np.ndarray, y_final: float, threshold: float,
+                       rise_limits: tuple) -> dict:
+    """python-control's step_info figures read off samples y(T) that settle at y_final."""
+    info = dict.fromkeys(_STEP_KEYS, math.nan)
+    info["Peak"] = info["PeakTime"] = math.inf
+    if not math.isfinite(y_final):
+        return info
+    sign = np.sign(y_final)
+    signed = sign * y
+
+    def first_at(fraction: float) -> Optional[int]:
+        reached = np.flatnonzero(sign * (y - fraction * y_final) >= 0)
+        return int(reached[0]) if reached.size else None
+
+    low, high = first_at(rise_limits[0]), first_at(rise_limits[1])
+    if low is not None and high is not None:
+        info["RiseTime"] = float(T[high] - T[low])
+        info["SettlingMin"] = float(min(y[high:].min(), y_final))
+        info["SettlingMax"] = float(max(y[high:].max(), y_final))
+    outside = np.flatnonzero(np.abs(y / y_final - 1.0) >= threshold)
+    settled = int(outside[-1]) + 1 if outside.size else 0
+    if settled < T.size:  # else still outside the band at the last sample
+        info["SettlingTime"] = float(T[settled])
+    excess = abs(signed.max()) - abs(y_final)
+    info["Overshoot"] = float(abs(100.0 * excess / y_final)) if excess > 0 else 0.0
+    lowest = y[int(signed.argmin())]
+    info["Undershoot"] = float(-100.0 * lowest / y_final) if sign * lowest < 0 else 0.0
+    peak = int(np.abs(y).argmax())
+    info["Peak"], info["PeakTime"] = float(abs(y[peak])), float(T[peak])
+    info["SteadyStateValue"] = float(y_final)
+    return info
+
+
+def _dc_gain(s: StateSpace) -> np.ndarray:
+    """Steady state of a unit step on each input: D - C A^-1 B (continuous), D + C (I - A)^-1 B."""
+    A = _mat(s.A) - (np.eye(s.nstates) if s.dt is not None else 0.0)
+    return _mat(s.D) - _mat(s.C) @ np.linalg.solve(A, _mat(s.B))
+
+
+def step_info(sysdata: Any, timepts: Any = None, timepts_num: Optional[int] = None,
+              final_output: Any = None, params: Any = None, SettlingTimeThreshold: float = 0.02,
+              RiseTimeLimits: tuple = (0.1, 0.9), **kwargs: Any) -> Any:
+    """Step response figures with python-control's signature, keys and definitions.
+
+    ``sysdata`` is a system or measured step response data y with its times ``T`` (python-control's
+    shapes: y of shape (len(T),) for SISO, (noutputs, ninputs, len(T)) for MIMO). A system
+    without T is evaluated on its exact continuous response (root finding, no grid); a system
+    with T on the exact samples y(T), as python-control does. ``final_output`` (yfinal) is the
+    steady state: default the DC gain for a system, the last sample for data. ``timepts_num``
+    is accepted for python-control's calls and not needed. SISO: a dict; MIMO: a list (outputs)
+    of lists (inputs) of dicts. PeakTime is inf when the exact response only approaches its
+    peak (no overshoot); python-control reports the end of its time grid.
     """
-    s = ss(sys)
-    lo, hi = RiseTimeLimits
-    rows = [[_lti.step_info(s, SettlingTimeThreshold, lo, hi, j, i) for j in range(s.ninputs)]
-            for i in range(s.noutputs)]
-    return rows[0][0] if s.ninputs == 1 and s.noutputs == 1 else rows
+    timepts = _alias(kwargs, "timepts", timepts)
+    final_output = _alias(kwargs, "final_output", final_output)
+    _alias(kwargs, "timepts_num", timepts_num)
+    if kwargs:
+        raise TypeError(f"step_info: unexpected keywords {sorted(kwargs)}")
+    if params is not None:
+        raise ArgumentError("step_info: params is for nonlinear systems, which servoloop.lti does "
+                            "not simulate")
+    T = None if timepts is None else np.asarray(timepts, dtype=float)
+    if T is not None and T.ndim == 0:
+        raise ArgumentError("step_info: T must be the array of sample times (a duration alone is "
+                            "not supported)")
+    if hasattr(sysdata, "A"):  # a system (ours or python-control's StateSpace), else data
+        s = ss(sysdata)
+        siso = s.ninputs == 1 and s.noutputs == 1
+        if T is None and final_output is None:
+            lo, hi = RiseTimeLimits
+            rows = [[_lti.step_info(s, SettlingTimeThreshold, lo, hi, j, i) for j in range(s.ninputs)]
+                    for i in range(s.noutputs)]
+            return rows[0][0] if siso else rows
+        if T is None:
+            raise ArgumentError("step_info: final_output with a system needs T (the exact response "
+                                "settles at the DC gain)")
+        T = _vec(T)
+        # y[i, j, k]: output i at T[k] for a unit step on input j, from rest.
+        steps = [np.tile(np.eye(s.ninputs)[j], (T.size, 1)) for j in range(s.ninputs)]
+        Y = np.stack([_lti.lsim(s, U, T, None)[0] for U in steps]).transpose(2, 0, 1)
+        finals = _dc_gain(s) if final_output is None else np.array(final_output, dtype=float, ndmin=2)
+    else:
+        Y = np.asarray(sysdata, dtype=float)
+        siso = Y.ndim == 1 or (Y.ndim == 2 and Y.shape[0] == 1)
+        if siso:
+            Y = Y.reshape(1, 1, -1)
+        elif Y.ndim != 3:
+            raise ArgumentError(f"step_info: response data of shape {Y.shape}: expected (len(T),) or "
+                                "(noutputs, ninputs, len(T))")
+        if T is None or T.ravel().size != Y.shape[2]:
+            raise ArgumentError("step_info: response data needs T, one time per sample")
+        T = T.ravel()
+        finals = Y[:, :, -1] if final_output is None else np.array(final_output, dtype=float, ndmin=2)
+    rows = [[_samples_step_info(T, Y[i, j], float(finals[i, j]), SettlingTimeThreshold, RiseTimeLimits)
+             for j in range(Y.shape[1])] for i in range(Y.shape[0])]
+    return rows[0][0] if siso else rows
 
 
 class ExtendedKalmanFilter:

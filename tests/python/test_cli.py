@@ -56,4 +56,4 @@ def test_simulator_rejects_bad_options():
 @pytest.mark.parametrize("command", ["status", "reset", "stop"])
 def test_commands_without_daemon_fail_cleanly(tmp_path, command):
     proc = run(tool_path("servoloop"), command, "--socket", str(tmp_path / "none.sock"))
-    assert proc.returncode == 1 and "cannot reach servoloopd" in proc.stderr, proc.stderr
+    assert proc.returncode == 3 and "cannot reach servoloopd" in proc.stderr, proc.stderr  # docs/cli.md

@@ -196,7 +196,8 @@ def test_json_carries_the_plans_and_warnings(tmp_path):
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     cfg = _core.load_config(path)
-    assert {k: v for k, v in out.items() if k not in ("bus_plans", "warnings")} == cfg.to_dict()
+    assert out["path"] == str(path)
+    assert {k: v for k, v in out.items() if k not in ("path", "bus_plans", "warnings")} == cfg.to_dict()
     assert out["bus_plans"] == cfg.bus_plans() and out["warnings"] == cfg.warnings
     assert [(p["bus"], p["joints"]) for p in out["bus_plans"]] == [
         ("can0", ["shoulder", "elbow"]), ("can1", ["odrive3", "cia5"])]
@@ -214,10 +215,12 @@ def test_a_config_over_the_load_limit_exits_2_with_the_loaders_message(tmp_path)
         _core.load_config(path)
     worst_bits = 2 * classic_bits(8)[1]
     fits_hz = math.floor(0.90 / (worst_bits / 1e6))
-    for argv in ([str(path)], ["--json", str(path)]):
-        proc = check(*argv)
-        assert proc.returncode == 2 and proc.stdout == "", (proc.stdout, proc.stderr)
-        assert proc.stderr.strip() == str(info.value)
-        assert (f"buses.can0: the traffic of joint(s) shoulder takes 108 % of the bus's time in the worst case "
-                f"(88.8 % without stuff bits) at 4000 Hz and 1000000 bit/s, over max_load_percent = 90. "
-                f"It fits at {fits_hz} Hz or less") in proc.stderr
+    as_json = check("--json", str(path))  # the same message as JSON on stdout (docs/cli.md)
+    assert as_json.returncode == 2 and json.loads(as_json.stdout) == {"path": str(path), "error": str(info.value),
+                                                                       "code": 2}, as_json
+    proc = check(str(path))
+    assert proc.returncode == 2 and proc.stdout == "", (proc.stdout, proc.stderr)
+    assert proc.stderr.strip() == str(info.value)
+    assert (f"buses.can0: the traffic of joint(s) shoulder takes 108 % of the bus's time in the worst case "
+            f"(88.8 % without stuff bits) at 4000 Hz and 1000000 bit/s, over max_load_percent = 90. "
+            f"It fits at {fits_hz} Hz or less") in proc.stderr

@@ -150,7 +150,7 @@ def test_every_protocol_on_two_buses_reaches_its_setpoint_and_sigterm_disables_a
     targets = {"mit1": 0.4, "odrive3": -0.3, "cia5": 0.6}
     with client.Client(d.socket) as c:
         for name, position in targets.items():
-            c.set_position(name, position)
+            c.set_setpoint(name, position)
     s = d.wait_positions(targets, 0.03, 30)
     assert s["state"] == "running", s
     assert [b["name"] for b in s["buses"]] == ["can0", "can1"]

@@ -166,6 +166,27 @@ def test_computed_torque_reproduces_the_commanded_acceleration(pair):
         close(pin.aba(pair.pin, pair.data, pair.pin_q(q), qd, tau), commanded, tol=1e-11)
 
 
+def test_scalar_gains_broadcast_to_every_joint(pair):
+    # ComputedTorque(model, kp=100.0, kd=20.0) means those gains on every joint, as Pid's options do.
+    n = pair.ours.nv
+    states = list(pair.states(3))
+    for cls in (dyn.ComputedTorque, dyn.GravityPd):
+        scalar = cls(pair.ours, kp=100.0, kd=20.0)
+        arrays = cls(pair.ours, np.full(n, 100.0), np.full(n, 20.0))
+        for q, qd, qdd_d in states:
+            args = (q, qd, q + 0.1, qd - 0.2, qdd_d)[: 5 if cls is dyn.ComputedTorque else 4]
+            assert np.array_equal(scalar.update(*args), arrays.update(*args))
+        with pytest.raises(ConfigError, match=f"kd has {n + 1} entries, expected a number or {n}"):
+            cls(pair.ours, 100.0, np.ones(n + 1))
+    g = lambda x: np.eye(2)  # noqa: E731
+    f = lambda x: np.zeros(2)  # noqa: E731
+    one = dyn.FeedbackLinearization(2, 2, f=f, g=g, u_max=1.5)
+    each = dyn.FeedbackLinearization(2, 2, f=f, g=g, u_max=[1.5, 1.5])
+    v = np.array([3.0, -0.5])
+    assert np.array_equal(one.update(np.zeros(2), v), each.update(np.zeros(2), v))
+    assert one.status == dyn.LinearizationStatus.saturated
+
+
 def test_model_built_in_code_equals_the_urdf():
     m = dyn.Model("base_link")
     rod = lambda mass, length: np.diag([0.0, mass * length**2 / 12, mass * length**2 / 12])  # noqa: E731

@@ -350,10 +350,47 @@ def test_lsim_matches_scipy_zoh():
     T = np.linspace(0, 3, 301)
     U = np.column_stack([np.sin(T), np.sign(np.cos(3 * T))])
     x0 = rng.standard_normal(4)
-    y, x = sl.lsim(sl.ss(A, B, C), U, T, x0)
+    y, T_out, x = sl.lsim(sl.ss(A, B, C), U, T, x0)
     _, ys, xs = scipy.signal.lsim((A, B, C, np.zeros((2, 2))), U, T, X0=x0, interp=False)
+    np.testing.assert_array_equal(T_out, T)
     np.testing.assert_allclose(y, ys, rtol=1e-10, atol=1e-12)
     np.testing.assert_allclose(x, xs, rtol=1e-10, atol=1e-12)
+
+
+def assert_same_lsim(ours, theirs):
+    """Same arity, order, shapes and values as control.matlab.lsim's (yout, T, xout)."""
+    assert len(ours) == len(theirs) == 3
+    for mine, peer, name in zip(ours, theirs, ("yout", "T", "xout")):
+        assert np.shape(mine) == np.shape(peer), name
+        np.testing.assert_allclose(mine, peer, rtol=1e-9, atol=1e-12, err_msg=name)
+
+
+@pytest.mark.parametrize("m,p", [(1, 1), (2, 1), (1, 3), (2, 2)])
+def test_lsim_is_python_controls_matlab_lsim_on_discrete_systems(m, p):
+    from control.matlab import lsim as matlab_lsim
+    rng = np.random.default_rng(10 * m + p)
+    A, B, C = random_system(rng, 3, m, p)
+    A *= 0.9 / max(abs(np.linalg.eigvals(A)))
+    D = rng.standard_normal((p, m))
+    T = np.arange(60) * 0.05
+    U = rng.standard_normal((T.size, m)) if m > 1 else rng.standard_normal(T.size)
+    X0 = rng.standard_normal(3)
+    theirs = matlab_lsim(control.ss(A, B, C, D, 0.05), U, T, X0)
+    assert_same_lsim(sl.lsim(control.ss(A, B, C, D, 0.05), U, T, X0), theirs)
+    assert_same_lsim(sl.lsim(sl.ss(A, B, C, D, dt=0.05), U, T, X0), theirs)
+
+
+def test_lsim_is_python_controls_matlab_lsim_on_held_inputs():
+    # A constant input is the same whether held (ours) or interpolated (python-control).
+    from control.matlab import lsim as matlab_lsim
+    rng = np.random.default_rng(4)
+    A, B, C = random_system(rng, 3, 1, 1)
+    A -= 2 * np.eye(3)
+    sys = control.ss(A, B, C, 0.5)
+    T = np.linspace(0, 4, 81)
+    assert_same_lsim(sl.lsim(sys, 0.7, T, [1.0, -1.0, 0.5]), matlab_lsim(sys, 0.7, T, [1.0, -1.0, 0.5]))
+    y, _, _ = sl.lsim(sys, 0.7, T)
+    assert y.ndim == 1  # SISO: 1-D, as python-control squeezes it
 
 
 def test_step_info_closed_forms():
@@ -388,6 +425,54 @@ def test_step_info_agrees_with_python_control_on_a_dense_grid(num, den):
         assert ours[key] == pytest.approx(theirs[key], rel=1e-6, abs=1e-6), key
     if ours["Overshoot"] > 0:
         assert ours["PeakTime"] == pytest.approx(theirs["PeakTime"], abs=2 * dt)
+
+
+def measured_step(rng, T):
+    """A noisy, lightly damped measured step response (not from any model we know the answer of)."""
+    wn, zeta = 3.0, 0.3
+    wd = wn * math.sqrt(1 - zeta ** 2)
+    y = 1 - np.exp(-zeta * wn * T) * (np.cos(wd * T) + zeta * wn / wd * np.sin(wd * T))
+    return 2.5 * y + rng.normal(0.0, 0.004, T.size)
+
+
+def test_step_info_on_measured_data_equals_python_control():
+    rng = np.random.default_rng(8)
+    T = np.linspace(0, 8, 801)
+    y = measured_step(rng, T)
+    assert sl.step_info(y, T) == control.step_info(y, T=T)
+    assert sl.step_info(y, T=T, SettlingTimeThreshold=0.05, RiseTimeLimits=(0.05, 0.95)) == \
+        control.step_info(y, T=T, SettlingTimeThreshold=0.05, RiseTimeLimits=(0.05, 0.95))
+    assert sl.step_info(y, T, yfinal=2.5) == control.step_info(y, T=T, yfinal=2.5)
+    assert sl.step_info(-y, T) == control.step_info(-y, T=T)  # a negative final value
+    ours = sl.step_info(y, T)
+    assert ours["SteadyStateValue"] == y[-1] and 30 < ours["Overshoot"] < 40
+
+
+def test_step_info_on_measured_mimo_data_equals_python_control():
+    rng = np.random.default_rng(9)
+    T = np.linspace(0, 8, 401)
+    gains = ([1.0, -0.5], [2.0, 0.3])  # output i, input j
+    Y = np.stack([np.stack([measured_step(rng, T) * g for g in row]) for row in gains])
+    assert Y.shape == (2, 2, T.size)
+    assert sl.step_info(Y, T) == control.step_info(Y, T=T)
+
+
+def test_step_info_of_a_system_on_a_grid_equals_python_control():
+    sys = control.ss(control.tf([4, 1], [1, 1.2, 4]))
+    T = np.linspace(0, 20, 2001)
+    ours, theirs = sl.step_info(sys, T), control.step_info(sys, T=T)
+    assert ours.keys() == theirs.keys()
+    for key in ours:
+        assert ours[key] == pytest.approx(theirs[key], rel=1e-9, abs=1e-12), key
+
+
+def test_step_info_data_errors():
+    with pytest.raises(sl.ArgumentError, match="needs T"):
+        sl.step_info(np.ones(5))
+    with pytest.raises(sl.ArgumentError, match="needs T"):
+        sl.step_info(np.ones(5), T=np.arange(4))
+    with pytest.raises(TypeError, match="not both"):
+        sl.step_info(np.ones(5), np.arange(5), T=np.arange(5))
 
 
 def test_step_info_mimo_shape():

@@ -25,7 +25,7 @@ def test_two_joint_end_to_end():
     # Linear closed loop, exact: lsim of (A - B K) from a small offset.
     T = np.linspace(0, 5, 501)
     dx0 = np.array([0.05, 0.0, -0.05, 0.0])
-    y, x = sl.lsim(sl.ss(A - B @ K, np.zeros((4, 1))), np.zeros((T.size, 1)), T, dx0)
+    y, _, x = sl.lsim(sl.ss(A - B @ K, np.zeros((4, 1))), np.zeros((T.size, 1)), T, dx0)
     assert np.abs(x[-1]).max() < 1e-4
     # The nonlinear robot under u = -K (x - x_eq) follows the linear prediction closely.
     sol = scipy_integrate.solve_ivp(lambda t, s: f(s, -K @ (s - x_eq)), (0, 5), x_eq + dx0,

@@ -46,8 +46,8 @@ def test_matches_simple_pid_over_a_long_run(on_measurement, limits):
     kp, ki, kd = 4.0, 3.0, 0.15
     theirs = simple_pid.PID(kp, ki, kd, sample_time=None, output_limits=limits,
                             differential_on_measurement=on_measurement)
-    ours = Pid(kp, ki, kd, dt=H, c=0.0 if on_measurement else 1.0, output_limits=limits,
-               compat="simple_pid")
+    ours = Pid(kp, ki, kd, dt_s=H, c=0.0 if on_measurement else 1.0, output_min=limits[0],
+               output_max=limits[1], compat="simple_pid")
     worst = plant_run(ours, theirs)
     assert worst <= TOL, f"max |u - u_simple_pid| = {worst:.3e}"
 
@@ -56,7 +56,7 @@ def test_starting_output_reset_tunings_and_auto_mode():
     limits = (-3.0, 3.0)
     theirs = simple_pid.PID(2.0, 5.0, 0.05, sample_time=None, output_limits=limits,
                             starting_output=0.4)
-    ours = Pid(2.0, 5.0, 0.05, dt=H, output_limits=limits, compat="simple_pid")
+    ours = Pid(2.0, 5.0, 0.05, dt_s=H, output_min=limits[0], output_max=limits[1], compat="simple_pid")
     ours.set_manual(0.4)  # simple-pid's starting_output is set_auto_mode(True, 0.4) at start
     ours.set_auto()
     rng = np.random.default_rng(3)
@@ -90,7 +90,7 @@ def test_starting_output_reset_tunings_and_auto_mode():
 def test_wrap_is_simple_pids_error_map():
     theirs = simple_pid.PID(3.0, 1.0, 0.02, sample_time=None, output_limits=(-5.0, 5.0),
                             error_map=lambda e: math.remainder(e, 2.0 * math.pi))
-    ours = Pid(3.0, 1.0, 0.02, dt=H, output_limits=(-5.0, 5.0), wrap=True, compat="simple_pid")
+    ours = Pid(3.0, 1.0, 0.02, dt_s=H, output_min=-5.0, output_max=5.0, wrap=True, compat="simple_pid")
     worst = plant_run(ours, theirs, steps=50_000, seed=5,
                       r_of_k=lambda k: math.remainder(k * 0.003, 2.0 * math.pi))
     assert worst <= TOL
@@ -101,7 +101,7 @@ def test_twelve_axes_match_twelve_simple_pids():
     kp, ki, kd = rng.uniform(0.5, 5.0, 12), rng.uniform(0.0, 3.0, 12), rng.uniform(0.0, 0.2, 12)
     theirs = [simple_pid.PID(kp[i], ki[i], kd[i], sample_time=None, output_limits=(-1.0, 1.0))
               for i in range(12)]
-    ours = Pid(kp, ki, kd, dt=H, output_limits=(-1.0, 1.0), compat="simple_pid")
+    ours = Pid(kp, ki, kd, dt_s=H, output_min=-1.0, output_max=1.0, compat="simple_pid")
     worst = 0.0
     for _ in range(5_000):
         r = rng.normal(0.0, 1.0, 12)
@@ -117,8 +117,8 @@ def test_options_simple_pid_does_not_have_are_rejected():
     from servoloop import ConfigError
 
     with pytest.raises(ConfigError, match="simple_pid"):
-        Pid(1.0, dt=H, tf=0.1, compat="simple_pid")
+        Pid(1.0, dt_s=H, tf_s=0.1, compat="simple_pid")
     with pytest.raises(ConfigError, match="simple_pid"):
-        Pid(1.0, dt=H, anti_windup="back_calculation", compat="simple_pid")
+        Pid(1.0, dt_s=H, anti_windup="back_calculation", compat="simple_pid")
     with pytest.raises(ConfigError, match="simple_pid"):
-        Pid(1.0, dt=H, b=0.5, compat="simple_pid")
+        Pid(1.0, dt_s=H, b=0.5, compat="simple_pid")

@@ -118,7 +118,7 @@ def test_saturation_and_rate_limiter() -> None:
     s = Saturation(-1.0, 1.0)
     np.testing.assert_array_equal(s.update(np.array([-3.0, 0.5, 2.0, np.nan])), [-1, 0.5, 1, 1])
     assert s.rejected_count == 1
-    r = RateLimiter(rise_rate=10.0, fall_rate=1.0, dt=0.01)
+    r = RateLimiter(rise_rate=10.0, fall_rate=1.0, dt_s=0.01)
     up = r.update(np.ones(20))
     np.testing.assert_allclose(np.diff(np.concatenate([[0.0], up]))[:10], 0.1)
     down = r.update(np.zeros(5))
@@ -135,6 +135,13 @@ def test_feedforward_per_joint_model() -> None:
         feedforward(m, np.zeros(3), qd, qdd)
     with pytest.raises(ConfigError, match="viscous"):
         PerJointModel([1.0], [-1.0], [0.0])
+    # A number applies to every joint; the arrays set the number of joints.
+    broadcast = PerJointModel([2.0, 0.5], 0.1, 0.0)
+    np.testing.assert_array_equal(broadcast.viscous, [0.1, 0.1])
+    np.testing.assert_array_equal(broadcast.coulomb, [0.0, 0.0])
+    assert PerJointModel(1.0, 0.0, 0.0).dof == 1
+    with pytest.raises(ValueError, match="inertia has 2 entries, another coefficient has 3"):
+        PerJointModel([1.0, 2.0], 0.0, [0.0, 0.0, 0.0])
 
 
 def test_bad_arguments_raise_config_error() -> None:

@@ -60,7 +60,7 @@ def test_error_frames_latch_bus_off_stop_torque_and_recover_after_restart_and_re
     rig.start_sim()
     rig.start_daemon()
     with rig.client() as c:
-        c.set_position("j1", 0.8)
+        c.set_setpoint("j1", 0.8)
     time.sleep(0.3)
     bus_name = rig.status()["buses"][0]["name"]
 
@@ -113,7 +113,7 @@ def test_interface_down_mid_run_is_bus_down_and_the_daemon_survives(rig):
     rig.start_sim()
     rig.start_daemon()
     with rig.client() as c:
-        c.set_position("j1", 0.5)
+        c.set_setpoint("j1", 0.5)
     time.sleep(0.3)
     try:
         subprocess.run(["ip", "link", "set", rig.iface, "down"], check=True)

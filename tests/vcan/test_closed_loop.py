@@ -19,7 +19,7 @@ def test_joint_reaches_its_setpoint(rig):
     rig.start_daemon()
     assert stat.S_IMODE(os.stat(rig.socket).st_mode) == 0o660, "control socket mode (socket.mode default)"
     with rig.client() as c:
-        c.set_position("j1", 1.0)
+        c.set_setpoint("j1", 1.0)
     status = rig.wait_status(lambda s: abs(s["joints"][0]["position"] - 1.0) < 0.01 and
                              abs(s["joints"][0]["velocity"]) < 0.05, timeout=20, what="the joint at 1.0 rad")
     assert status["state"] == "running" and status["fault"] is None
@@ -37,7 +37,7 @@ def test_killing_the_simulator_trips_the_feedback_timeout_damps_then_disables(ri
     rig.start_sim()
     rig.start_daemon(feedback_timeout_ms=50)
     with rig.client() as c:
-        c.set_position("j1", 0.8)  # torque is being commanded when the drive goes silent
+        c.set_setpoint("j1", 0.8)  # torque is being commanded when the drive goes silent
     time.sleep(0.3)
     rig.sim.send_signal(signal.SIGKILL)
     rig.sim.wait()

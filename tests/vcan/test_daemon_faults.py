@@ -20,7 +20,7 @@ PLANT = "load_inertia=0.01,viscous=0.05,coulomb=0.05"
 
 def _moving(rig, target: float = 1.0) -> None:
     with rig.client() as c:
-        c.set_position("j1", target)
+        c.set_setpoint("j1", target)
     time.sleep(0.1)
 
 
@@ -87,8 +87,8 @@ def test_kill_9_stops_odrive_and_cia402_drives_through_the_timeouts_set_at_enabl
     assert "cia5 (cia402 node 5 on bus can1): drive timeout 1016h:01 = 0x007F00C8 (node 127, 200 ms)" in started
     client.wait_for_socket(rig.socket, timeout=30, proc=rig.daemon)
     with rig.client() as c:
-        c.set_position("odrive3", 0.8)
-        c.set_position("cia5", 0.8)
+        c.set_setpoint("odrive3", 0.8)
+        c.set_setpoint("cia5", 0.8)
     time.sleep(0.1)
     assert all(m["enabled"] for m in rig.sim_motors())
     rig.daemon.send_signal(signal.SIGKILL)

@@ -95,7 +95,7 @@ def _flood(socket_path: str, stop: threading.Event) -> None:
 
 def _moving(rig) -> None:
     with rig.client() as c:
-        c.set_position("j1", 1.0)
+        c.set_setpoint("j1", 1.0)
     time.sleep(0.15)  # mid-step: the loop commands torque
 
 

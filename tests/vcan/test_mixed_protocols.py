@@ -66,7 +66,7 @@ def test_one_daemon_runs_every_protocol_on_two_channels(rig):
     targets = {name: 0.4 + 0.2 * i for i, (name, *_rest) in enumerate(JOINTS)}
     with rig.client() as c:
         for name, target in targets.items():
-            c.set_position(name, target)
+            c.set_setpoint(name, target)
 
     def settled(s):
         return all(abs(j["position"] - targets[j["name"]]) < 0.02 and abs(j["velocity"]) < 0.1 for j in s["joints"])

@@ -72,7 +72,7 @@ def test_gravity_pd_daemon_holds_the_simulated_arm(rig):
     rig.start_daemon_with(config)
     with rig.client() as c:
         for name, target in TARGETS.items():
-            c.set_position(name, target)
+            c.set_setpoint(name, target)
 
     def settled(s):
         return all(abs(j["position"] - TARGETS[j["name"]]) < 0.02 and abs(j["velocity"]) < 0.1 for j in s["joints"])

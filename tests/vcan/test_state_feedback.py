@@ -37,7 +37,7 @@ def test_lqr_with_an_observer_reaches_the_setpoint(rig, observer):
     config.write_text(lqr_config(config.read_text(), observer))
     rig.start_daemon_with(config)
     with rig.client() as c:
-        c.set_position("j1", 0.5)
+        c.set_setpoint("j1", 0.5)
     status = rig.wait_status(lambda s: abs(s["joints"][0]["position"] - 0.5) < 0.02 and
                              abs(s["joints"][0]["velocity"]) < 0.1, timeout=20, what="the joint at 0.5 rad")
     # Slow near the setpoint is not yet at rest (a loaded guest stretches the approach): the band

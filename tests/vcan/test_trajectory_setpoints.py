@@ -21,7 +21,7 @@ def test_position_request_becomes_a_gradual_setpoint_and_the_joint_settles(rig):
     rig.start_sim()
     rig.start_daemon(extra_toml=TRAJECTORY, rate_hz=RATE_HZ)
     with rig.client() as c:
-        c.set_position("j1", 1.0)
+        c.set_setpoint("j1", 1.0)
     status = rig.wait_status(lambda s: abs(s["joints"][0]["position"] - 1.0) < 0.01 and
                              abs(s["joints"][0]["velocity"]) < 0.05, timeout=30, what="the joint at 1.0 rad")
     assert status["state"] == "running" and status["fault"] is None

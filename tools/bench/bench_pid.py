@@ -41,7 +41,8 @@ def timed(step, steps: int, repeats: int) -> list:
 def python_cases(steps: int, repeats: int) -> list:
     from servoloop.control import Pid
 
-    options = dict(N=10, dt=H, anti_windup="back_calculation", output_limits=(-1.2, 1.2))
+    options = dict(n_filter=10, dt_s=H, anti_windup="back_calculation", output_min=-1.2,
+                   output_max=1.2)
     ys = [0.8 * math.sin(0.01 * k) for k in range(4096)]
     yv = [np.full(AXES, v) for v in ys]
     r1, rv = 1.0, np.ones(AXES)
@@ -50,7 +51,7 @@ def python_cases(steps: int, repeats: int) -> list:
     scalar = Pid.from_standard(5.0, 0.5, 0.1, **options)
     results.append(("python_scalar", 1, timed(lambda k: scalar.update(r1, ys[k & 4095]),
                                               steps, repeats)))
-    vector = Pid.from_standard(5.0, 0.5, 0.1, n=AXES, **options)
+    vector = Pid.from_standard(5.0, 0.5, 0.1, size=AXES, **options)
     results.append(("python_12_axis", AXES, timed(lambda k: vector.update(rv, yv[k & 4095]),
                                                   steps, repeats)))
     try:

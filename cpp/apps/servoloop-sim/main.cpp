@@ -71,6 +71,7 @@ constexpr const char* kUsage =
     "                              [,position=Q:Q...]]\n"
     "                     [--wire [bus=IFACE,]bitrate=N[,data_bitrate=N][,txqueuelen=N]]\n"
     "                     [--substep-us US] [--duration S] [--state-file PATH] [--verbose]\n"
+    "       servoloop-sim --help | --version\n"
     "  --bus IFACE        SocketCAN interface a motor answers on unless its spec says bus= (e.g. vcan0)\n"
     "  --motor SPEC       one simulated drive; keys of every protocol: %s\n"
     "                     and each protocol's own (protocol=mit when not given):\n%s"
@@ -85,7 +86,8 @@ constexpr const char* kUsage =
     "  --substep-us US    integration sub-step, integer 10..10000 microseconds (default 100)\n"
     "  --duration S       stop after S seconds (default: run until SIGINT/SIGTERM)\n"
     "  --state-file PATH  write the state JSON here at exit and on SIGUSR1\n"
-    "  --verbose          one status line per motor per second on stderr\n";
+    "  --verbose          one status line per motor per second on stderr\n"
+    "exit status: 0 stopped (signal or --duration), 1 an interface or file failed, 2 usage; docs/cli.md\n";
 
 struct UsageError : std::exception {
   explicit UsageError(std::string m) : message(std::move(m)) {}
@@ -230,6 +232,9 @@ Options parse_args(int argc, char** argv) {
       }
       std::printf(kUsage, std::string(servoloop::sim::motor_spec_keys()).c_str(), protocols.c_str());
       std::exit(0);
+    } else if (arg == "--version" && !has_value) {
+      std::printf("servoloop-sim %s\n", SERVOLOOP_VERSION);
+      std::exit(0);
     } else if (arg == "--bus") {
       o.bus = std::string(take());
       if (o.bus.empty()) throw UsageError("--bus: empty interface name (accepted: e.g. vcan0)");
@@ -267,7 +272,7 @@ Options parse_args(int argc, char** argv) {
       o.verbose = true;
     } else {
       throw UsageError("unknown option '" + std::string(argv[i]) +
-                       "' (accepted: --bus, --motor, --robot, --wire, --substep-us, --duration, --state-file, --verbose, --help)");
+                       "' (accepted: --bus, --motor, --robot, --wire, --substep-us, --duration, --state-file, --verbose, --help, --version)");
     }
   }
   if (o.motors.empty() && o.robots.empty()) {

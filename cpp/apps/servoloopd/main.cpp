@@ -31,13 +31,16 @@ namespace {
 
 constexpr const char* kUsage =
     "usage: servoloopd --config FILE [--socket PATH] [--csv PATH] [--enable-timeout-ms MS] [--check] [--simulate]\n"
+    "       servoloopd --help | --version\n"
     "  --config FILE          TOML configuration (see docs/config.md)\n"
     "  --socket PATH          control socket (overrides [socket].path)\n"
     "  --csv PATH             telemetry CSV (overrides [telemetry].csv)\n"
     "  --enable-timeout-ms MS how long to wait for every drive's first reply (default 2000)\n"
     "  --check                validate the config and exit (0 = valid, 2 = invalid)\n"
     "  --simulate             serve every drive in-process by the simulator (no CAN interface is\n"
-    "                         opened; the buses' bit rates are simulated); see docs/daemon.md\n";
+    "                         opened; the buses' bit rates are simulated); see docs/daemon.md\n"
+    "exit status: 0 stopped cleanly, 2 usage or invalid config, 3 a bus, drive or socket failed,\n"
+    "             4 the control thread stalled (drives disabled from the socket thread); docs/cli.md\n";
 
 struct Args {
   std::string config, socket, csv;
@@ -71,6 +74,9 @@ Args parse_args(int argc, char** argv) {
     else if (arg == "--simulate") a.simulate = true;
     else if (arg == "--help" || arg == "-h") {
       std::cout << kUsage;
+      std::exit(0);
+    } else if (arg == "--version") {
+      std::cout << "servoloopd " << SERVOLOOP_VERSION << "\n";
       std::exit(0);
     } else usage_error("unknown option '" + arg + "'");
   }

@@ -11,19 +11,35 @@ import typing
 from . import lti
 from . import trajectory
 from . import dynamics
-__all__: list[str] = ['AntiWindup', 'Bus', 'BusConfig', 'CanError', 'Config', 'ConfigError', 'ControllerConfig', 'DerivativeMode', 'DriveSettings', 'Error', 'FaultConfig', 'Filter', 'Frame', 'GroupConfig', 'JointConfig', 'LoopConfig', 'ObserverConfig', 'Pid', 'PidCompat', 'PidJointOptions', 'PidParams', 'ProtocolError', 'RealtimeError', 'SendStatus', 'SimConfig', 'SocketCanBus', 'SocketConfig', 'StateFeedbackConfig', 'TelemetryConfig', 'TimeoutError', 'VirtualBus', 'VirtualBusHub', 'config_reference_markdown', 'config_schema', 'default_socket_path', 'dynamics', 'load_config', 'lti', 'mit_decode_command', 'mit_decode_reply', 'mit_encode_command', 'mit_encode_reply', 'mit_enter_frame', 'mit_exit_frame', 'mit_known_models', 'mit_model_limits', 'mit_zero_frame', 'parse_anti_windup', 'parse_config', 'parse_derivative_mode', 'parse_pid_compat', 'protocol_models', 'protocol_names', 'trajectory']
+__all__: list[str] = ['AntiWindup', 'ArgumentError', 'Bus', 'BusConfig', 'CanError', 'Config', 'ConfigError', 'ControllerConfig', 'DerivativeMode', 'DriveSettings', 'Error', 'FaultConfig', 'Filter', 'Frame', 'GroupConfig', 'JointConfig', 'LoopConfig', 'ObserverConfig', 'Pid', 'PidCompat', 'PidJointOptions', 'PidParams', 'ProtocolError', 'RealtimeError', 'SendStatus', 'SimConfig', 'SocketCanBus', 'SocketConfig', 'StateFeedbackConfig', 'TelemetryConfig', 'TimeoutError', 'VirtualBus', 'VirtualBusHub', 'config_reference_markdown', 'config_schema', 'default_socket_path', 'dynamics', 'load_config', 'lti', 'mit_decode_command', 'mit_decode_reply', 'mit_encode_command', 'mit_encode_reply', 'mit_enter_frame', 'mit_exit_frame', 'mit_known_models', 'mit_model_limits', 'mit_zero_frame', 'parse_anti_windup', 'parse_config', 'parse_derivative_mode', 'parse_pid_compat', 'protocol_models', 'protocol_names', 'trajectory']
 class Error(RuntimeError):
-    pass
+    """
+    Root of every exception servoloop raises (C++ servoloop::Error)
+    """
 class ConfigError(Error):
-    pass
+    """
+    Invalid configuration or parameters; the message names the key and what is accepted
+    """
 class CanError(Error):
-    pass
+    """
+    A CAN socket or bus operation failed
+    """
 class ProtocolError(Error):
-    pass
+    """
+    A drive protocol was violated
+    """
 class TimeoutError(Error):
-    pass
+    """
+    A bounded wait ran out (servoloop's, not the builtin TimeoutError)
+    """
 class RealtimeError(Error):
-    pass
+    """
+    Real-time setup (clock, thread) failed
+    """
+class ArgumentError(Error, ValueError):
+    """
+    A Python argument was rejected (wrong size, out of range); also a ValueError
+    """
 class Frame:
     """
     A CAN frame: classic (<= 8 bytes) or CAN FD (<= 64 bytes).
@@ -636,9 +652,16 @@ class Pid:
         """
     @property
     def derivative(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
+        """
+        Last D term per axis [u]
+        """
     @property
-    def dt(self) -> float:
+    def dt(self) -> ...:
+        """
+        Deprecated alias of dt_s
+        """
+    @property
+    def dt_s(self) -> float:
         """
         Sample period [s]
         """
@@ -649,29 +672,39 @@ class Pid:
         """
     @property
     def integral(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
+        """
+        Integrator per axis [u], already advanced for the next sample
+        """
     @property
     def kd(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
+        """
+        Derivative gain per axis in use [u s/y]
+        """
     @property
     def ki(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
+        """
+        Integral gain per axis in use [u/(y s)]
+        """
     @property
     def kp(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
+        """
+        Proportional gain per axis in use [u/y]
+        """
     @property
     def manual(self) -> bool:
         """
         True in manual mode
         """
     @property
-    def n(self) -> int:
+    def n(self) -> ...:
         """
-        Number of axes
+        Deprecated alias of size
         """
     @property
     def output(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
+        """
+        Last command per axis [u]
+        """
     @property
     def params(self) -> PidParams:
         """
@@ -679,14 +712,31 @@ class Pid:
         """
     @property
     def proportional(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
-        ...
+        """
+        Last P term per axis [u]
+        """
     @property
-    def tf(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+    def size(self) -> int:
+        """
+        Number of axes
+        """
+    @property
+    def tf(self) -> ...:
+        """
+        Deprecated alias of tf_s
+        """
+    @property
+    def tf_s(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         Derivative filter time constant in use [s]
         """
     @property
-    def tt(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
+    def tt(self) -> ...:
+        """
+        Deprecated alias of tt_s
+        """
+    @property
+    def tt_s(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         Tracking time in use [s] (inf: nothing to track)
         """
@@ -742,7 +792,7 @@ class LoopConfig:
     @property
     def stop_cycles(self) -> int:
         """
-        on stop the control thread sends every drive its disable frames in this many consecutive cycles
+        on stop, running joints are first brought to rest by their fault reaction (at most fault.disable_ms); then the control thread sends every drive its disable frames in this many consecutive cycles
         """
     @property
     def tx_blocked_cycles(self) -> int:
@@ -770,7 +820,7 @@ class TelemetryConfig:
     @property
     def csv(self) -> pathlib.Path | None:
         """
-        CSV file of telemetry records; relative to the config file's directory
+        CSV file of telemetry records, new on every run (a file already there is renamed aside with its time, never truncated); relative to the config file's directory
         """
     @property
     def decimation(self) -> int:
@@ -789,6 +839,16 @@ class BusConfig:
     def __repr__(self) -> str:
         ...
     @property
+    def bitrate(self) -> int:
+        """
+        nominal bit rate of the bus, as the interface is set up (ip link ... bitrate); the bus-load planner's basis [bit/s]
+        """
+    @property
+    def data_bitrate(self) -> int:
+        """
+        CAN FD data phase bit rate (ip link ... dbitrate; fd = true only); 0: the nominal bit rate [bit/s]
+        """
+    @property
     def fd(self) -> bool:
         """
         CAN FD frames enabled
@@ -802,6 +862,11 @@ class BusConfig:
     def interface(self) -> str:
         """
         network interface of the bus (can0, vcan0)
+        """
+    @property
+    def max_load_percent(self) -> float:
+        """
+        the most of the bus's time a config may plan for its traffic, worst case (every frame with the most stuff bits); over it the config is refused with the numbers (docs/can.md "Bus load"). Over 100: a bus that cannot carry its traffic, for simulation only (warned at every start) [%]
         """
     @property
     def name(self) -> str:
@@ -905,6 +970,11 @@ class DriveSettings:
     def gear_ratio(self) -> float:
         """
         motor turns per joint turn
+        """
+    @property
+    def hardware(self) -> str:
+        """
+        ODrive hardware version of that flat_endpoints.json (Get_Version bytes 1..3)
         """
     @property
     def heartbeat_ms(self) -> int:

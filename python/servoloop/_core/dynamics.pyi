@@ -119,8 +119,10 @@ class ComputedTorque:
     """
     tau = M(q)(qdd_d + Kd e' + Kp e) + C qd + g: error poles of s^2 + Kd s + Kp
     """
-    def __init__(self, model: Model, kp: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], kd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
-        ...
+    def __init__(self, model: Model, kp: typing.SupportsFloat | typing.SupportsIndex | typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], kd: typing.SupportsFloat | typing.SupportsIndex | typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        """
+        kp [1/s^2], kd [1/s]: one number for every joint or one per joint
+        """
     def update(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], q_d: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qd_d: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qdd_d: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """
         torque [N m|N]; zeros and ok=False on bad input
@@ -132,8 +134,10 @@ class GravityPd:
     """
     tau = g(q) + Kp (q_d - q) + Kd (qd_d - qd)
     """
-    def __init__(self, model: Model, kp: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], kd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
-        ...
+    def __init__(self, model: Model, kp: typing.SupportsFloat | typing.SupportsIndex | typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], kd: typing.SupportsFloat | typing.SupportsIndex | typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> None:
+        """
+        kp [N m/rad|N/m], kd [N m s/rad|N s/m]: one number for every joint or one per joint
+        """
     def update(self, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], q_d: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], qd_d: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         ...
     @property
@@ -200,7 +204,7 @@ class FeedbackLinearization:
     """
     u = g(x)^-1 (v - f(x)) for y' = f(x) + g(x) u; u = 0 and status singular when g is near singular
     """
-    def __init__(self, state_dim: typing.SupportsInt | typing.SupportsIndex, input_dim: typing.SupportsInt | typing.SupportsIndex, f: collections.abc.Callable, g: collections.abc.Callable, min_singular_value: typing.SupportsFloat | typing.SupportsIndex = 1e-09, max_condition: typing.SupportsFloat | typing.SupportsIndex = 1000000000.0, u_max: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"] | None = None) -> None:
+    def __init__(self, state_dim: typing.SupportsInt | typing.SupportsIndex, input_dim: typing.SupportsInt | typing.SupportsIndex, f: collections.abc.Callable, g: collections.abc.Callable, min_singular_value: typing.SupportsFloat | typing.SupportsIndex = 1e-09, max_condition: typing.SupportsFloat | typing.SupportsIndex = 1000000000.0, u_max: typing.SupportsFloat | typing.SupportsIndex | typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"] | None = None) -> None:
         ...
     def update(self, x: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"], v: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[m, 1]"]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         """

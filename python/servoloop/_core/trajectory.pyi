@@ -214,7 +214,7 @@ class RateLimiter:
     """
     Output rises at most at rise_rate, falls at fall_rate
     """
-    def __init__(self, rise_rate: typing.SupportsFloat | typing.SupportsIndex, fall_rate: typing.SupportsFloat | typing.SupportsIndex, dt: typing.SupportsFloat | typing.SupportsIndex, initial: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+    def __init__(self, rise_rate: typing.SupportsFloat | typing.SupportsIndex, fall_rate: typing.SupportsFloat | typing.SupportsIndex, dt_s: typing.SupportsFloat | typing.SupportsIndex, initial: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         ...
     def reset(self, y: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         ...
@@ -247,7 +247,7 @@ class JerkLimitedFilter:
     """
     Online jerk-limited setpoint filter
     """
-    def __init__(self, limits: MotionLimits, dt: typing.SupportsFloat | typing.SupportsIndex, initial_position: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
+    def __init__(self, limits: MotionLimits, dt_s: typing.SupportsFloat | typing.SupportsIndex, initial_position: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         ...
     @typing.overload
     def reset(self, state: MotionState) -> bool:
@@ -266,8 +266,15 @@ class JerkLimitedFilter:
         One sample per target: shape (n, 4), columns p, v, a, j
         """
     @property
-    def dt(self) -> float:
-        ...
+    def dt(self) -> ...:
+        """
+        Deprecated alias of dt_s
+        """
+    @property
+    def dt_s(self) -> float:
+        """
+        Sample period [s]
+        """
     @property
     def limits(self) -> MotionLimits:
         ...
@@ -288,10 +295,10 @@ class FirstOrderLowPass:
     First-order low-pass
     """
     @staticmethod
-    def from_cutoff(cutoff_hz: typing.SupportsFloat | typing.SupportsIndex, dt: typing.SupportsFloat | typing.SupportsIndex, discretization: str = 'tustin') -> FirstOrderLowPass:
+    def from_cutoff(cutoff_hz: typing.SupportsFloat | typing.SupportsIndex, dt_s: typing.SupportsFloat | typing.SupportsIndex, discretization: str = 'tustin') -> FirstOrderLowPass:
         ...
     @staticmethod
-    def from_time_constant(tau: typing.SupportsFloat | typing.SupportsIndex, dt: typing.SupportsFloat | typing.SupportsIndex, discretization: str = 'tustin') -> FirstOrderLowPass:
+    def from_time_constant(tau_s: typing.SupportsFloat | typing.SupportsIndex, dt_s: typing.SupportsFloat | typing.SupportsIndex, discretization: str = 'tustin') -> FirstOrderLowPass:
         ...
     def reset(self, x: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         ...
@@ -317,8 +324,15 @@ class FirstOrderLowPass:
     def discretization(self) -> str:
         ...
     @property
-    def dt(self) -> float:
-        ...
+    def dt(self) -> ...:
+        """
+        Deprecated alias of dt_s
+        """
+    @property
+    def dt_s(self) -> float:
+        """
+        Sample period [s]
+        """
     @property
     def output(self) -> float:
         ...
@@ -360,16 +374,16 @@ class Biquad:
     Second-order section, direct form II transposed
     """
     @staticmethod
-    def butterworth_low_pass(cutoff_hz: typing.SupportsFloat | typing.SupportsIndex, dt: typing.SupportsFloat | typing.SupportsIndex) -> Biquad:
+    def butterworth_low_pass(cutoff_hz: typing.SupportsFloat | typing.SupportsIndex, dt_s: typing.SupportsFloat | typing.SupportsIndex) -> Biquad:
         ...
     @staticmethod
-    def notch(center_hz: typing.SupportsFloat | typing.SupportsIndex, q: typing.SupportsFloat | typing.SupportsIndex, dt: typing.SupportsFloat | typing.SupportsIndex) -> Biquad:
+    def notch(center_hz: typing.SupportsFloat | typing.SupportsIndex, q: typing.SupportsFloat | typing.SupportsIndex, dt_s: typing.SupportsFloat | typing.SupportsIndex) -> Biquad:
         ...
     def __init__(self, b: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], a: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
         """
         From scipy-style (b, a) of 3 entries each (normalised by a[0])
         """
-    def magnitude(self, frequency_hz: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], dt: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
+    def magnitude(self, frequency_hz: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], dt_s: typing.SupportsFloat | typing.SupportsIndex) -> numpy.typing.NDArray[numpy.float64]:
         """
         |H| at each frequency [Hz]
         """
@@ -416,7 +430,9 @@ class PerJointModel(InverseDynamicsModel):
     tau_i = M_i qdd_i + b_i qd_i + c_i sign(qd_i)
     """
     def __init__(self, inertia: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], viscous: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], coulomb: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
-        ...
+        """
+        Per joint [kg m^2, N m s/rad, N m]; a number applies to every joint (the arrays set dof)
+        """
     @property
     def coulomb(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]:
         ...
