@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import csv as csvlib
 import math
+import os
 import subprocess
 import time
 from pathlib import Path
@@ -292,8 +293,15 @@ def lift(rig, feedforward: str) -> tuple[float, dict]:
     rig.terminate(rig.sim)
     with csv.open(newline="") as f:
         rows = list(csvlib.DictReader(f))
-    worst = max(abs(float(r[f"{n}.setpoint"]) - float(r[f"{n}.position"]))
-                for r in rows if int(r["cycle"]) <= last_cycle for n in ARM_JOINTS)
+    rows = [r for r in rows if int(r["cycle"]) <= last_cycle]
+    worst = max(abs(float(r[f"{n}.setpoint"]) - float(r[f"{n}.position"])) for r in rows for n in ARM_JOINTS)
+    if trace_dir := os.environ.get("SERVOLOOP_TRACE_DIR"):  # tools/plot_control_modes.py --vcan
+        with (Path(trace_dir) / f"vcan-{feedforward}.csv").open("w", newline="") as f:
+            out = csvlib.writer(f)
+            out.writerow(["t_s"] + [f"{n}_{c}" for n in ARM_JOINTS for c in ("setpoint", "position")])
+            t0 = float(rows[0]["t_s"])
+            for r in rows:
+                out.writerow([float(r["t_s"]) - t0] + [r[f"{n}.{c}"] for n in ARM_JOINTS for c in ("setpoint", "position")])
     return worst, status
 
 
