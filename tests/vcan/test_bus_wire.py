@@ -34,7 +34,9 @@ def test_a_bus_the_planner_accepts_carries_every_frame(tmp_path):
 def test_a_bus_the_planner_refuses_loses_frames_and_replies(tmp_path):
     r = run(tmp_path, joints=8)
     assert r.predicted_worst_percent > 200, r  # 216 %: refused without the override
-    assert r.measured_percent > 90, r          # the wire is (nearly) always busy
+    # The wire is busy whenever the daemon runs; the guest's stalls (tens of ms under a loaded
+    # host, when the daemon offers nothing) idle it: 89.98 % was seen once with a parallel build.
+    assert r.measured_percent > 75, r
     # MIT replies (id 0) win arbitration over the commands (ids 1..8), which pile up in the
     # host's queue and are dropped; drives without a command send no reply.
     assert r.host_queue_overflows > 0, r
