@@ -30,6 +30,7 @@ class Scanner {
         continue;
       }
       if (c == '"' || c == '\'') {
+        if (auto f = glued_quote()) return f;
         skip_string(c);
         at_line_start_ = false;
         continue;
@@ -84,6 +85,20 @@ class Scanner {
 
   bool looking_at(std::string_view s) const { return t_.substr(i_, s.size()) == s; }
 
+  // A quote right after a bare key or value ("8\"", "key'") opens no string in TOML: toml++
+  // reads on through what follows as part of the bare token, non-ASCII bytes included, so what
+  // this scan would take for a string's inside is checked by toml++'s unsafe whitespace test.
+  // Valid TOML never has one (a dotted key's quote follows the '.').
+  std::optional<TomlGuardFinding> glued_quote() const {
+    if (i_ == 0) return std::nullopt;
+    const char before = t_[i_ - 1];
+    const bool bare = std::isalnum(static_cast<unsigned char>(before)) != 0 || before == '_' || before == '-' ||
+                      before == '+' || before == ':';
+    if (!bare) return std::nullopt;
+    return finding(std::string("a quote right after a bare key or value (") + before + t_[i_] +
+                   "): a string starts after '=', '[', '{', ',' or '.'");
+  }
+
   // A string from its opening quote to past its closing one; a one-line string also ends at the
   // end of its line (toml++ reports it unterminated).
   void skip_string(char quote) {
@@ -122,6 +137,7 @@ class Scanner {
     // The rest of the header: its key (strings included) up to the closing brackets.
     while (i_ < t_.size() && t_[i_] != '\n' && t_[i_] != '#') {
       if (t_[i_] == '"' || t_[i_] == '\'') {
+        if (auto f = glued_quote()) return f;
         skip_string(t_[i_]);
         continue;
       }

@@ -498,7 +498,9 @@ TEST(ConfigErrors, TextTomlPlusPlusMishandlesIsRefusedFirstWithItsPlace) {
        {std::pair{"[loop]\nx = [1, }", "'}' closes an array (expected ']')"},
         std::pair{"[loop]\nx = { a = [1] ]", "']' closes an inline table (expected '}')"},
         std::pair{"[loop]\nx = [\v1]", "a control character (U+000B) outside a string or a comment"},
-        std::pair{"[loop]\nx = [1,\r2]", "a control character (U+000D) outside a string or a comment"}}) {
+        std::pair{"[loop]\nx = [1,\r2]", "a control character (U+000D) outside a string or a comment"},
+        // toml++ reads a bare value on through a glued quote, into its unsafe whitespace test.
+        std::pair{"[loop]\nrate_hz = 8\"\xc3\xa9\"", "a quote right after a bare key or value (8\")"}}) {
     SCOPED_TRACE(text);
     const std::string got = error_of(minimal_with(text));
     EXPECT_NE(got.find(std::string(":14:") ), std::string::npos) << got;
@@ -509,6 +511,8 @@ TEST(ConfigErrors, TextTomlPlusPlusMishandlesIsRefusedFirstWithItsPlace) {
       minimal_with("# caf\xc3\xa9 \xe2\x80\x94 any comment\n[telemetry]\ncsv = \"/tmp/jos\xc3\xa9 [1].csv\""));
   EXPECT_EQ(ok.telemetry.csv, fs::path("/tmp/jos\xc3\xa9 [1].csv"));
   EXPECT_EQ(detail::toml_guard("a = [\n  [1, 2],\n  [3, 4],\n]\nb = '''x\n[\n'''\nc = \"\\\"[\"\n"), std::nullopt);
+  EXPECT_EQ(detail::toml_guard("a.\"b\" = 1\n[x.\"y\".z]\nc = {d=\"e\",f=[\"g\"],'h'=1}\n"), std::nullopt)
+      << "quotes after a dot, an equals sign, a brace, a bracket or a comma open strings";
 }
 
 TEST(ConfigErrors, AtMostSixteenJoints) {
