@@ -458,9 +458,10 @@ std::string ControlServer::handle(std::string_view line, Client* from) {
     return line_of(error_reply(read_only_text(from->peer, policy_, cmd)));
   }
   if (cmd == "status") {
-    // Counted now, not at the end of the last round: a subscribe just answered counts.
-    counters_.subscribers = static_cast<std::size_t>(
-        std::count_if(clients_.begin(), clients_.end(), [](const Client& c) { return c.sub.records || c.sub.frames; }));
+    // Counted now, not at the end of the last round: a subscribe just answered counts, and a
+    // client closed earlier in this round (fd -1, erased after it) does not.
+    counters_.subscribers = static_cast<std::size_t>(std::count_if(
+        clients_.begin(), clients_.end(), [](const Client& c) { return c.fd >= 0 && (c.sub.records || c.sub.frames); }));
     json st = status_json(runtime_);
     st["server"] = {{"clients", counters_.clients},           {"max_clients", params_.max_clients},
                     {"accepted", counters_.accepted},         {"evicted", counters_.evicted},
@@ -472,7 +473,7 @@ std::string ControlServer::handle(std::string_view line, Client* from) {
                     {"frames_dropped", runtime_.frame_tap().dropped()}};
     json subscribers = json::array();
     for (const Client& c : clients_) {
-      if (!c.sub.records && !c.sub.frames) continue;
+      if (c.fd < 0 || (!c.sub.records && !c.sub.frames)) continue;
       subscribers.push_back({{"pid", c.peer.pid}, {"uid", c.peer.uid}, {"records", c.sub.records},
                              {"frames", c.sub.frames}, {"decimation", c.sub.decimation},
                              {"records_sent", c.sub.records_sent}, {"frames_sent", c.sub.frames_sent},

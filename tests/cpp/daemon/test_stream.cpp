@@ -329,7 +329,9 @@ TEST(Stream, ASubscriberThatNeverReadsIsClosedAfterTheStallTimeWhileAnotherKeeps
     ASSERT_EQ((cycles[i] - cycles[i - 1]) % 2, 0u) << "telemetry.decimation 2";
     missed += (cycles[i] - cycles[i - 1]) / 2 - 1;
   }
-  EXPECT_EQ(missed, mine.at("dropped").get<std::uint64_t>()) << "every gap is a counted drop";
+  // Every gap is a counted drop; a slow reader (a sanitizer build) may also lose lines after its
+  // last record, counted but leaving no gap.
+  EXPECT_LE(missed, mine.at("dropped").get<std::uint64_t>()) << "every gap is a counted drop";
   std::printf("reader: %zu records, %llu dropped; hog read %zu bytes\n", cycles.size(),
               static_cast<unsigned long long>(missed), hog_bytes);
 }
