@@ -35,11 +35,16 @@ DriveSideController::DriveSideController(CommandMode mode, std::vector<DriveSide
 
 void DriveSideController::update(std::span<const JointState> states, std::span<const Setpoint> setpoints,
                                  std::span<JointCommand> commands) noexcept {
-  (void)states;  // the drive closes the loop on its own measurement
+  // The drive closes the loop on its own measurement; states only serve the fallback below.
   const std::size_t n = size();
   if (commands.size() != n) return;
   if (setpoints.size() != n) {
-    for (auto& c : commands) c = JointCommand{};
+    // No target: each joint is asked to stay where it is measured (a zero target would have a
+    // position-mode drive seek 0), with no torque.
+    for (std::size_t i = 0; i < n; ++i) {
+      commands[i] = JointCommand{};
+      if (i < states.size()) commands[i].position_rad = states[i].position_rad;
+    }
     return;
   }
   bool model_ok = false;
