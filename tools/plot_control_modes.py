@@ -60,30 +60,36 @@ def main() -> int:
             return 1
         data = {name: np.genfromtxt(pathlib.Path(tmp) / f"planar2-{name}.csv", delimiter=",", names=True)
                 for name, _ in RUNS}
+    draw([(label, data[name]["t_s"], data[name]) for name, label in RUNS], args.out, "t [s]",
+         "planar2 arm on AK10-9 actuators: the same kp = 200, kd = 4 in every run (lockstep)")
+    return 0
+
+
+def draw(runs: list, out: pathlib.Path, xlabel: str, title: str) -> None:
+    """Both joints' position against the setpoint (the last run's), and the worse joint's
+    tracking error, of each (label, t, samples) run."""
     fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
-    ref = data["inverse_dynamics"]
     for joint, ax in zip(("shoulder", "elbow"), axes[:2]):
-        ax.plot(ref["t_s"], ref[f"{joint}_setpoint"], "k--", lw=1, label="setpoint")
-        for name, label in RUNS:
-            ax.plot(data[name]["t_s"], data[name][f"{joint}_position"], lw=1, label=label)
+        _, t_ref, ref = runs[-1]
+        ax.plot(t_ref, ref[f"{joint}_setpoint"], "k--", lw=1, label="setpoint")
+        for label, t, d in runs:
+            ax.plot(t, d[f"{joint}_position"], lw=1, label=label)
         ax.set_ylabel(f"{joint} [rad]")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8, loc="lower right")
-    for name, label in RUNS:
-        d = data[name]
+    for label, t, d in runs:
         err = np.maximum(np.abs(d["shoulder_setpoint"] - d["shoulder_position"]),
                          np.abs(d["elbow_setpoint"] - d["elbow_position"]))
-        axes[2].semilogy(d["t_s"], np.maximum(err, 1e-5), lw=1, label=f"{label} (max {err.max():.3f} rad)")
+        axes[2].semilogy(t, np.maximum(err, 1e-5), lw=1, label=f"{label} (max {err.max():.3f} rad)")
     axes[2].set_ylabel("|setpoint - position| [rad]\n(worse joint)")
-    axes[2].set_xlabel("t [s]")
+    axes[2].set_xlabel(xlabel)
     axes[2].legend(fontsize=8)
     axes[2].grid(alpha=0.3, which="both")
-    fig.suptitle("planar2 arm on AK10-9 actuators: the same kp = 200, kd = 4 in every run (lockstep)")
+    fig.suptitle(title)
     fig.tight_layout()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(args.out, dpi=110)
-    print(f"wrote {args.out}")
-    return 0
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=110)
+    print(f"wrote {out}")
 
 
 def plot_vcan(out: pathlib.Path) -> int:
@@ -99,31 +105,14 @@ def plot_vcan(out: pathlib.Path) -> int:
             return 1
         data = {ff: np.genfromtxt(pathlib.Path(tmp) / f"vcan-{ff}.csv", delimiter=",", names=True)
                 for ff in ("none", "inverse_dynamics")}
-    fig, axes = plt.subplots(3, 1, figsize=(8, 9), sharex=True)
+    runs = []
     for ff, d in data.items():
         moving = np.flatnonzero(np.abs(d["shoulder_setpoint"] - d["shoulder_setpoint"][0]) > 1e-6)
         start = d["t_s"][moving[0]] - 0.2 if moving.size else 0.0
-        t = d["t_s"] - start
-        keep = t >= 0
-        label = f"drive_position, {ff}"
-        for joint, ax in zip(("shoulder", "elbow"), axes[:2]):
-            if ff == "inverse_dynamics":
-                ax.plot(t[keep], d[f"{joint}_setpoint"][keep], "k--", lw=1, label="setpoint")
-            ax.plot(t[keep], d[f"{joint}_position"][keep], lw=1, label=label)
-            ax.set_ylabel(f"{joint} [rad]")
-            ax.grid(alpha=0.3)
-        err = np.maximum(np.abs(d["shoulder_setpoint"] - d["shoulder_position"]),
-                         np.abs(d["elbow_setpoint"] - d["elbow_position"]))
-        axes[2].semilogy(t[keep], np.maximum(err[keep], 1e-5), lw=1, label=f"{label} (max {err.max():.3f} rad)")
-    axes[0].legend(fontsize=8, loc="lower right")
-    axes[2].set_ylabel("|setpoint - position| [rad]\n(worse joint)")
-    axes[2].set_xlabel("t from the move's start [s]")
-    axes[2].legend(fontsize=8)
-    axes[2].grid(alpha=0.3, which="both")
-    fig.suptitle("planar2 arm on vcan: servoloopd + servoloop-sim --robot, 500 Hz in the UML guest")
-    fig.tight_layout()
-    fig.savefig(out, dpi=110)
-    print(f"wrote {out}")
+        keep = d["t_s"] >= start
+        runs.append((f"drive_position, {ff}", d["t_s"][keep] - start, d[keep]))
+    draw(runs, out, "t from the move's start [s]",
+         "planar2 arm on vcan: servoloopd + servoloop-sim --robot, 500 Hz in the UML guest")
     return 0
 
 
