@@ -46,12 +46,7 @@ class DiskFull(RecordingError):
 
 
 def _require(module: str, package: str, what: str):
-    import importlib
-    try:
-        return importlib.import_module(module)
-    except ImportError:
-        raise RecordingError(f"{what} needs the Python package '{package}', which is not installed: "
-                             f"pip install {package}") from None
+    return telemetry.need_package(module, package, what, RecordingError)
 
 
 # --- a file written in whole units ----------------------------------------------------------
@@ -690,11 +685,10 @@ def run_watch(args: argparse.Namespace) -> int:
         return _say(args, "--watch is a live view for a terminal; --json prints one status (without --watch)",
                     EXIT_USAGE, verb="status")
     try:
-        from rich.console import Console
-        from rich.live import Live
-    except ImportError:
-        print("servoloop status --watch needs the Python package 'rich', which is not installed: pip install rich",
-              file=sys.stderr)
+        Console = telemetry.need_package("rich.console", "rich", "servoloop status --watch").Console
+        Live = telemetry.need_package("rich.live", "rich", "servoloop status --watch").Live
+    except ImportError as exc:
+        print(exc, file=sys.stderr)
         return EXIT_USAGE
     path = args.socket or client.default_socket_path()
     try:

@@ -300,12 +300,14 @@ def load(path: str | os.PathLike) -> Recording:
                      + ", ".join(TELEMETRY_SUFFIXES + FRAME_SUFFIXES) + ")")
 
 
-def _need(module: str, package: str, what: str):
+def need_package(module: str, package: str, what: str, error: type[Exception] = ImportError):
+    """`module` imported, or `error` saying that `what` needs the PyPI `package` and how to get it."""
     import importlib
     try:
         return importlib.import_module(module)
-    except ImportError as exc:
-        raise ImportError(f"{what} needs the Python package '{package}': pip install {package}") from exc
+    except ImportError:
+        raise error(f"{what} needs the Python package '{package}', which is not installed: "
+                    f"pip install {package}") from None
 
 
 def _load_csv(p: Path) -> Recording:
@@ -339,7 +341,7 @@ def _load_daemon_csv(p: Path, rows: list[dict]) -> Recording:
 
 
 def _load_parquet(p: Path) -> Recording:
-    pq = _need("pyarrow.parquet", "pyarrow", "reading .parquet")
+    pq = need_package("pyarrow.parquet", "pyarrow", "reading .parquet")
     table = pq.read_table(p)
     meta = table.schema.metadata or {}
     header = json.loads(meta[b"servoloop.header"])
@@ -349,7 +351,7 @@ def _load_parquet(p: Path) -> Recording:
 
 
 def _load_mcap(p: Path) -> Recording:
-    reader_mod = _need("mcap.reader", "mcap", "reading .mcap")
+    reader_mod = need_package("mcap.reader", "mcap", "reading .mcap")
     with open(p, "rb") as f:
         reader = reader_mod.make_reader(f)
         header = None
@@ -388,7 +390,7 @@ def _load_mcap(p: Path) -> Recording:
 
 
 def _load_frames(p: Path) -> Recording:
-    can = _need("can", "python-can", "reading CAN logs")
+    can = need_package("can", "python-can", "reading CAN logs")
     side = Path(str(p) + ".header.json")
     header = json.loads(side.read_text()) if side.exists() else {}
     out = []
