@@ -45,6 +45,24 @@ MIT_GAINS = {"drive_position": "kp = [20.0]\nkd = [0.6]", "drive_velocity": "kd 
 ODRIVE_GAINS = "kp = [8.0]\nkd = [0.1]\nki = [0.5]"
 
 
+def joint_table(name: str, bus: str, protocol: str, node: int, model: str | None, position_limit: float,
+                velocity_limit: float, torque_limit: float, timeout_ms: int) -> str:
+    """[joints.<name>] held where it is at enable, and its [drive] table."""
+    return f"""
+[joints.{name}]
+bus = "{bus}"
+protocol = "{protocol}"
+node_id = {node}
+{f'model = "{model}"' if model else ""}
+position_limits = [{-position_limit}, {position_limit}]
+velocity_limit = {velocity_limit}
+torque_limit = {torque_limit}
+initial_setpoint = "hold"
+[joints.{name}.drive]
+timeout_ms = {timeout_ms}
+"""
+
+
 def config_text(socket: str, controller: str) -> str:
     # Command timeouts of 200 ms: the guest's scheduling stalls of tens of ms would otherwise trip
     # the simulated ODrive's watchdog (as tests/vcan/test_daemon_faults.py's mixed config).
@@ -63,19 +81,8 @@ interface = "vcan1"
     for name, bus, protocol, node in joints:
         gains = {"mit": MIT_GAINS[controller], "odrive": ODRIVE_GAINS if controller == "drive_position" else "kd = [0.1]\nki = [0.5]",
                  "cia402": ""}[protocol]
-        text += f"""
-[joints.{name}]
-bus = "{bus}"
-protocol = "{protocol}"
-node_id = {node}
-{'model = "AK80-6"' if protocol == "mit" else ""}
-position_limits = [-3.0, 3.0]
-velocity_limit = 30.0
-torque_limit = 3.0
-initial_setpoint = "hold"
-[joints.{name}.drive]
-timeout_ms = 200
-[joints.{name}.controller]
+        text += joint_table(name, bus, protocol, node, "AK80-6" if protocol == "mit" else None, 3.0, 30.0, 3.0, 200)
+        text += f"""[joints.{name}.controller]
 type = "{controller}"
 {gains}
 """
@@ -96,6 +103,18 @@ class Capture:
         out = []
         while (m := self.reader.get_message(0)) is not None:
             out.append(m)
+        return out
+
+    def frames_in(self, t0: float, t1: float, timeout: float = 20.0) -> list:
+        """The frames received between t0 and t1 (time.time()), waiting for the reader to catch up:
+        in a loaded guest python-can's thread can lag the bus by seconds."""
+        out, deadline = [], time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            while (m := self.reader.get_message(0.05)) is not None:
+                if m.timestamp >= t1:
+                    return out
+                if m.timestamp >= t0:
+                    out.append(m)
         return out
 
     def close(self) -> None:
@@ -123,9 +142,8 @@ def run(rig, controller: str, setpoints: dict[str, tuple[float, float]], settled
             for name, (position, velocity) in setpoints.items():
                 c.request("set", joint=name, position=position, velocity=velocity)
         status = rig.wait_status(settled, timeout=30, what=f"every joint settled under {controller}")
-        can0.frames(), can1.frames()  # what went before settling
-        time.sleep(0.3)
-        return status, enable_frames, can0.frames(), can1.frames()
+        t0 = time.time()  # the 0.3 s of frames after settling, however late the reader gets them
+        return status, enable_frames, can0.frames_in(t0, t0 + 0.3), can1.frames_in(t0, t0 + 0.3)
     finally:
         can0.close()
         can1.close()
@@ -233,19 +251,8 @@ csv = "{csv}"
 interface = "vcan0"
 """
     for node, name in enumerate(ARM_JOINTS, start=1):
-        text += f"""
-[joints.{name}]
-bus = "can0"
-protocol = "mit"
-node_id = {node}
-model = "AK10-9"
-position_limits = [-3.14, 3.14]
-velocity_limit = 20.0
-torque_limit = 60.0
-initial_setpoint = "hold"
-[joints.{name}.drive]
-timeout_ms = 100
-[joints.{name}.trajectory]
+        text += joint_table(name, "can0", "mit", node, "AK10-9", 3.14, 20.0, 60.0, 100)
+        text += f"""[joints.{name}.trajectory]
 max_velocity = 1.5
 max_acceleration = 6.0
 max_jerk = 60.0
